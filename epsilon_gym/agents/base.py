@@ -1,0 +1,66 @@
+"""The Agent protocol and the name registry behind ``make_agent``.
+
+Agents are registered by name with a factory; factories import their heavy modules lazily so
+that ``import epsilon_gym.agents`` stays cheap. ``sb3:<path/to/model.zip>`` loads a
+stable-baselines3 model.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import gymnasium as gym
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """A driving policy. ``reset`` is called after each ``env.reset``; ``act`` returns an action
+    in ``env.action_space``. Agents may read ``env.unwrapped.perceive()`` (experts) or only the
+    observation (learners). ``last_info`` (optional dict) exposes per-decision diagnostics
+    (e.g. a planner's ``Decision``) for overlays and metrics."""
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None: ...
+
+    def act(self, observation: Any, info: dict) -> Any: ...
+
+
+# name -> "module:callable" (lazy) or a callable(**kwargs) -> Agent
+_REGISTRY: dict[str, str | Callable[..., Agent]] = {
+    "random": "epsilon_gym.agents.scripted:RandomAgent",
+    "idm": "epsilon_gym.agents.scripted:IdmAgent",
+    "mpdm": "epsilon_gym.agents.planner_agents:MpdmAgent",
+    "eudm": "epsilon_gym.agents.planner_agents:EudmAgent",
+    "eudm-nocfb": "epsilon_gym.agents.planner_agents:EudmNoCfbAgent",
+    "eudm-oracle": "epsilon_gym.agents.planner_agents:EudmOracleAgent",
+    "eudm+ssc": "epsilon_gym.agents.planner_agents:EudmSscAgent",
+}
+
+
+def register_agent(name: str, factory: str | Callable[..., Agent]) -> None:
+    """Register ``factory`` (a callable or a "module:callable" path) under ``name``."""
+    _REGISTRY[name] = factory
+
+
+def available_agents() -> list[str]:
+    """Registered agent names, plus the ``sb3:<model.zip>`` form."""
+    return sorted(_REGISTRY) + ["sb3:<path/to/model.zip>"]
+
+
+def _resolve(factory: str | Callable[..., Agent]) -> Callable[..., Agent]:
+    if callable(factory):
+        return factory
+    module, attr = factory.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def make_agent(name: str, **kwargs: Any) -> Agent:
+    """Build an agent by name (see ``available_agents()``); kwargs go to its constructor."""
+    if name.startswith("sb3:"):
+        from .sb3_agent import Sb3Agent
+
+        return Sb3Agent(name[len("sb3:"):], **kwargs)
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown agent {name!r}; available: {', '.join(available_agents())}")
+    return _resolve(_REGISTRY[name])(**kwargs)

@@ -1,0 +1,46 @@
+"""The ``epsilon-gym`` console script.
+
+Subcommands: ``run`` (a short episode with a built-in agent, summary and GIF), ``bench``
+(``env``, ``planner``), ``evaluate`` (leaderboard runs), ``collect`` (expert demonstrations) and
+``train`` (bc, dagger, ppo, dqn, sac). Each lives in its own module, which defines
+``add_arguments(parser)`` and ``main(args) -> int``; they are imported only when used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "run": ("epsilon_gym.run_episode", "run a short episode with a built-in agent; print a summary, write a GIF"),
+    "bench": ("epsilon_gym.bench", "measure env throughput and planner latency"),
+    "evaluate": ("epsilon_gym.eval.cli", "evaluate agents on seed suites; write a leaderboard"),
+    "collect": ("epsilon_gym.train.collect_cli", "collect expert demonstrations as a Minari dataset"),
+    "train": ("epsilon_gym.train.cli", "train bc, dagger, ppo, dqn or sac agents"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog="epsilon-gym", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    # Build only the chosen subcommand's parser (keeps `--help` of one command cheap).
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    modules = {}
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name == chosen:
+            modules[name] = importlib.import_module(module)
+            modules[name].add_arguments(p)
+    args = parser.parse_args(argv)
+    try:
+        return int(modules[args.command].main(args) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"epsilon-gym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

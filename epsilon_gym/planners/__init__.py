@@ -1,0 +1,1 @@
+"""Planners: EUDM behaviour planning, SSC motion planning, trajectory tracking, baselines."""

@@ -1,0 +1,31 @@
+"""Driver styles: IDM / MOBIL parameter sets for timid, normal and aggressive drivers.
+
+Values follow Sunberg, Ho & Kochenderfer, "The value of inferring the internal state of traffic
+participants for autonomous freeway driving" (ACC 2017, Table I), which the highway-env
+maintainer points to for heterogeneous drivers (HighwayEnv#117). Two deliberate changes: the
+aggressive minimum gap is 1.0 m instead of 0 (EPSILON's most aggressive agent level uses 1.0 m),
+and desired speeds are fractions of the lane speed limit, drawn uniformly in ``v0_factor``.
+"""
+
+from __future__ import annotations
+
+STYLES: dict[str, dict[str, float | tuple[float, float]]] = {
+    "timid": dict(
+        v0_factor=(0.70, 0.82), a=1.0, b=1.0, T=1.8, s0=4.0, delta=4.0, politeness=1.0,
+        b_safe=1.0, lc_threshold=0.2, lookahead_time=1.8,
+    ),
+    "normal": dict(
+        v0_factor=(0.80, 0.95), a=1.4, b=2.0, T=1.5, s0=2.0, delta=4.0, politeness=0.5,
+        b_safe=2.0, lc_threshold=0.1, lookahead_time=1.5,
+    ),
+    "aggressive": dict(
+        v0_factor=(0.92, 1.08), a=2.0, b=3.0, T=1.0, s0=1.0, delta=4.0, politeness=0.0,
+        b_safe=3.0, lc_threshold=0.0, lookahead_time=1.1,
+    ),
+}
+STYLE_NAMES = tuple(STYLES)
+
+# What the planner assumes about a driver it cannot identify (EPSILON's `sim.agent` IDM block,
+# with a = 2.0, b = 1.67, T = 0.5 s, s0 = 1.0 m; we use the "normal" style's T and s0 because
+# the env's traffic keeps longer headways than EPSILON's simulator agents).
+PLANNER_DEFAULT_AGENT = dict(a=2.0, b=1.67, T=1.0, s0=2.0, delta=4.0, lookahead_time=1.5)

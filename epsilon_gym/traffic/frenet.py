@@ -1,0 +1,113 @@
+"""The one conversion between the world frame and lane Frenet frames.
+
+World: highway-env's frame, x forward, **y down**, heading positive toward +y.
+Frenet (EPSILON's convention): s [m] arc length along the lane centre line, d [m] positive to
+the **left** of the direction of travel, heading offset positive counter-clockwise (to the left).
+For a lane along +x this means ``d = -(y - y_lane)`` and ``dpsi = -(psi - psi_lane)``.
+All functions are vectorised over any leading shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .road import Lane
+
+
+def _segment_index(lane: Lane, x: np.ndarray) -> np.ndarray:
+    """Segment whose x-interval holds x (clamped to the first/last segment)."""
+    if lane.is_straight:
+        return np.zeros(np.shape(x), dtype=np.int64)
+    k = np.searchsorted(lane.points[:, 0], x, side="right") - 1
+    return np.clip(k, 0, len(lane.seg_len) - 1)
+
+
+def to_frenet(lane: Lane, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """World (x, y) [m] -> Frenet (s, d) [m] on ``lane`` (d left-positive).
+
+    Points beyond the ends extrapolate the end segments. For curved lanes the projection is on
+    the segment whose x-range holds the point's foot, refined over the neighbouring segments.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if lane.is_straight:
+        p0 = lane.points[0]
+        u = lane.seg_dir[0]
+        rx, ry = x - p0[0], y - p0[1]
+        s = rx * u[0] + ry * u[1]
+        d = -(ry * u[0] - rx * u[1])  # left-positive in a y-down frame
+        return s, d
+    k0 = _segment_index(lane, x)
+    best_s = best_d = best_e = None
+    nseg = len(lane.seg_len)
+    for off in (-1, 0, 1):
+        k = np.clip(k0 + off, 0, nseg - 1)
+        p0 = lane.points[k]
+        u = lane.seg_dir[k]
+        rx, ry = x - p0[..., 0], y - p0[..., 1]
+        t = rx * u[..., 0] + ry * u[..., 1]
+        lo = np.where(k == 0, -np.inf, 0.0)
+        hi = np.where(k == nseg - 1, np.inf, lane.seg_len[k])
+        tc = np.clip(t, lo, hi)
+        ex, ey = rx - tc * u[..., 0], ry - tc * u[..., 1]
+        err = ex * ex + ey * ey
+        s = lane.s_cum[k] + tc
+        d = -(ry * u[..., 0] - rx * u[..., 1])
+        if best_e is None:
+            best_s, best_d, best_e = s, d, err
+        else:
+            better = err < best_e
+            best_s = np.where(better, s, best_s)
+            best_d = np.where(better, d, best_d)
+            best_e = np.where(better, err, best_e)
+    return best_s, best_d
+
+
+def lane_heading(lane: Lane, s) -> np.ndarray:
+    """World heading [rad] of the lane centre line at arc length s."""
+    s = np.asarray(s, dtype=float)
+    if lane.is_straight:
+        u = lane.seg_dir[0]
+        return np.full(s.shape, np.arctan2(u[1], u[0]))
+    k = np.clip(np.searchsorted(lane.s_cum, s, side="right") - 1, 0, len(lane.seg_len) - 1)
+    u = lane.seg_dir[k]
+    return np.arctan2(u[..., 1], u[..., 0])
+
+
+def lane_curvature(lane: Lane, s) -> np.ndarray:
+    """Signed curvature [1/m] of the centre line at s, positive when turning left (Frenet)."""
+    s = np.asarray(s, dtype=float)
+    if lane.is_straight or len(lane.seg_len) < 2:
+        return np.zeros(s.shape)
+    h = np.unwrap(np.arctan2(lane.seg_dir[:, 1], lane.seg_dir[:, 0]))
+    mid = lane.s_cum[:-1] + 0.5 * lane.seg_len
+    kappa_world = np.gradient(h, mid)  # positive toward +y (clockwise on screen)
+    return -np.interp(s, mid, kappa_world)
+
+
+def to_cartesian(lane: Lane, s, d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frenet (s, d) [m] on ``lane`` -> world (x, y) [m] and the lane's world heading [rad]."""
+    s = np.asarray(s, dtype=float)
+    d = np.asarray(d, dtype=float)
+    if lane.is_straight:
+        k = np.zeros(s.shape, dtype=np.int64)
+    else:
+        k = np.clip(np.searchsorted(lane.s_cum, s, side="right") - 1, 0, len(lane.seg_len) - 1)
+    p0 = lane.points[k]
+    u = lane.seg_dir[k]
+    t = s - lane.s_cum[k]
+    # left normal in the y-down frame is (u_y, -u_x)
+    x = p0[..., 0] + t * u[..., 0] + d * u[..., 1]
+    y = p0[..., 1] + t * u[..., 1] - d * u[..., 0]
+    return x, y, np.arctan2(u[..., 1], u[..., 0])
+
+
+def heading_to_frenet(lane: Lane, s, heading) -> np.ndarray:
+    """World heading [rad] -> heading offset from the lane [rad], left-positive, in (-pi, pi]."""
+    dpsi = -(np.asarray(heading) - lane_heading(lane, s))
+    return (dpsi + np.pi) % (2 * np.pi) - np.pi
+
+
+def heading_to_world(lane: Lane, s, dpsi) -> np.ndarray:
+    """Frenet heading offset [rad] (left-positive) -> world heading [rad]."""
+    return lane_heading(lane, s) - np.asarray(dpsi)
