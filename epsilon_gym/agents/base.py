@@ -30,11 +30,11 @@ class Agent(Protocol):
 _REGISTRY: dict[str, str | Callable[..., Agent]] = {
     "random": "epsilon_gym.agents.scripted:RandomAgent",
     "idm": "epsilon_gym.agents.scripted:IdmAgent",
-    "mpdm": "epsilon_gym.agents.planner_agents:MpdmAgent",
-    "eudm": "epsilon_gym.agents.planner_agents:EudmAgent",
-    "eudm-nocfb": "epsilon_gym.agents.planner_agents:EudmNoCfbAgent",
-    "eudm-oracle": "epsilon_gym.agents.planner_agents:EudmOracleAgent",
-    "eudm+ssc": "epsilon_gym.agents.planner_agents:EudmSscAgent",
+    "mpdm": "epsilon_gym.agents.eudm_agents:MpdmAgent",
+    "eudm": "epsilon_gym.agents.eudm_agents:EudmAgent",
+    "eudm-nocfb": "epsilon_gym.agents.eudm_agents:EudmNoCfbAgent",
+    "eudm-oracle": "epsilon_gym.agents.eudm_agents:EudmOracleAgent",
+    "eudm+ssc": "epsilon_gym.agents.eudm_ssc:EudmSscAgent",
 }
 
 
