@@ -1,0 +1,147 @@
+"""Per-episode driving metrics and the driving score, computed from the env's per-step ``info``.
+
+Input: the list of ``info`` dicts of one episode (``infos[0]`` from ``reset``, ``infos[i]`` after
+step ``i``; keys ``epsilon_gym.envs.info_keys.INFO_KEYS``, SI units), whether it ended
+``terminated`` or ``truncated``, and the wall-clock time of each ``agent.act`` call [s]. Step
+``i`` lasts ``dt_i = time_i - time_{i-1}`` [s]; per-step quantities are averaged with ``dt``
+weights.
+
+Driving score (nuPlan closed-loop-score style, one episode, in [0, 1])::
+
+    score = no_collision * no_offroad * (5*progress + 5*ttc + 4*speed + 2*comfort) / 16
+
+Multipliers (hard failures, as the issue asks):
+  * ``no_collision``: 0 if the ego collided at all during the episode (at fault or not; nuPlan
+    would give 0.5/1 to not-at-fault hits, the issue's rule is stricter), else 1.
+  * ``no_offroad``: 0 if the ego's centre ever left every lane, else 1.
+
+Weighted terms (nuPlan's weights 5, 5, 4, 2):
+  * ``progress`` = min(1, max(progress, 0.1 m) / max(reference, 0.1 m)) with the expert-free
+    reference ``reference = sum_i speed_limit_i * dt_i`` (the distance driven at the speed limit
+    over the episode's duration). It needs no other agent, so an episode's score does not depend
+    on which agents are compared; dense traffic lowers it for every agent alike.
+  * ``ttc`` = 1 if the episode's minimum time-to-collision to the ego-lane leader is >= 0.95 s,
+    else 0 (nuPlan's ``time_to_collision_within_bound``).
+  * ``speed`` = max(0, 1 - mean_i(max(0, v_i - limit_i)) / 2.23 m/s) (nuPlan's
+    ``speed_limit_compliance``: mean over-speed relative to its 2.23 m/s threshold).
+  * ``comfort`` = the dt-weighted fraction of steps within nuPlan's comfort bounds: longitudinal
+    acceleration in [-4.05, 2.40] m/s^2, |lateral acceleration| <= 4.89 m/s^2 and max
+    |longitudinal jerk| <= 4.13 m/s^3. (nuPlan's term is binary over the whole scenario; with a
+    discrete-action simulator a single jerky tick would zero it, so the fraction is used. It
+    equals nuPlan's value, 1, on a fully comfortable episode.)
+
+nuPlan's ``ego_is_making_progress`` multiplier is left out: with a speed-limit reference instead of
+an expert's, slow but legitimate traffic (stop-and-go) would trip it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+MIN_PROGRESS_SPEED = 5.0      # [m/s] below this the ego counts as not making progress
+HEADWAY_MIN = 1.0             # [s] time headway below this is a violation
+TTC_BOUND = 0.95              # [s] nuPlan's time-to-collision bound
+TTC_CAP = 10.0                # [s] reported min TTC is capped here (inf: no closing leader)
+OVERSPEED_THRESHOLD = 2.23    # [m/s] nuPlan's max_overspeed_value_threshold
+LON_ACC_BOUNDS = (-4.05, 2.40)  # [m/s^2] nuPlan comfort bounds
+LAT_ACC_MAX = 4.89            # [m/s^2]
+LON_JERK_MAX = 4.13           # [m/s^3]
+SCORE_WEIGHTS = {"progress": 5.0, "ttc": 5.0, "speed": 4.0, "comfort": 2.0}
+MIN_LANE_CHANGE_DISTANCE = 1.0  # [m] progress floor when normalising lane changes per km
+
+
+def _arr(steps: Sequence[dict], key: str, default: float = 0.0) -> np.ndarray:
+    return np.array([float(s.get(key, default)) for s in steps], dtype=float)
+
+
+def _finite(x: float) -> float:
+    return float(x) if math.isfinite(x) else float("nan")
+
+
+def driving_score(collision: bool, offroad: bool, progress: float, ttc: float,
+                  speed: float, comfort: float) -> float:
+    """The episode's driving score in [0, 1] from its multipliers and terms (module docstring)."""
+    if collision or offroad:
+        return 0.0
+    w = SCORE_WEIGHTS
+    total = (w["progress"] * progress + w["ttc"] * ttc + w["speed"] * speed
+             + w["comfort"] * comfort)
+    return float(np.clip(total / sum(w.values()), 0.0, 1.0))
+
+
+def episode_metrics(infos: Sequence[dict], terminated: bool, truncated: bool,
+                    latencies_s: Sequence[float] = ()) -> dict[str, float | int | bool]:
+    """All metrics of one episode (units in the key names; see the module docstring).
+
+    ``infos``: reset info then one info per step. ``latencies_s``: ``agent.act`` wall times [s].
+    """
+    if not infos:
+        raise ValueError("an episode needs at least the reset info")
+    steps = list(infos[1:])
+    n = len(steps)
+    times = _arr(infos, "time")
+    dt = np.diff(times) if n else np.zeros(0)
+    duration = float(times[-1] - times[0]) if n else 0.0
+    w = dt / dt.sum() if n and dt.sum() > 0 else (np.full(n, 1.0 / n) if n else np.zeros(0))
+
+    collision = bool(any(s.get("collision") for s in steps) or infos[-1].get("crashed", False))
+    at_fault = bool(any(s.get("collision") and s.get("at_fault") for s in steps))
+    offroad = bool(any(s.get("offroad") for s in steps))
+    success = bool(truncated and not terminated and not collision and not offroad)
+
+    speed = _arr(steps, "speed")
+    limit = _arr(steps, "speed_limit", default=float("nan"))
+    progress = float(infos[-1].get("progress", 0.0)) if n else 0.0
+    lane_changes = int(sum(bool(s.get("lane_change")) for s in steps))
+    jerk = np.abs(_arr(steps, "jerk"))
+    max_jerk = np.abs(_arr(steps, "max_abs_jerk"))
+    lat_acc = np.abs(_arr(steps, "lateral_acceleration"))
+    acc = _arr(steps, "acceleration")
+    ttc = _arr(steps, "min_ttc", default=float("inf"))
+    headway = _arr(steps, "time_headway", default=float("inf"))
+    min_ttc = float(np.min(ttc)) if n else float("inf")
+
+    # Score terms.
+    reference = float(np.nansum(limit * dt)) if n else 0.0
+    progress_term = min(1.0, max(progress, 0.1) / max(reference, 0.1))
+    ttc_term = 1.0 if min_ttc >= TTC_BOUND else 0.0
+    overspeed = np.maximum(0.0, np.nan_to_num(speed - limit, nan=0.0))
+    speed_term = max(0.0, 1.0 - float(np.sum(w * overspeed)) / OVERSPEED_THRESHOLD) if n else 1.0
+    comfy = ((acc >= LON_ACC_BOUNDS[0]) & (acc <= LON_ACC_BOUNDS[1])
+             & (lat_acc <= LAT_ACC_MAX) & (max_jerk <= LON_JERK_MAX))
+    comfort_term = float(np.sum(w * comfy)) if n else 1.0
+
+    lat_ms = np.asarray(latencies_s, dtype=float) * 1e3
+    return {
+        "success": success,
+        "collision": collision,
+        "at_fault_collision": at_fault,
+        "offroad": offroad,
+        "terminated": bool(terminated),
+        "truncated": bool(truncated),
+        "steps": n,
+        "duration_s": duration,
+        "progress_m": progress,
+        "mean_speed": float(np.sum(w * speed)) if n else 0.0,
+        "speed_limit_ratio": float(np.nansum(w * speed / limit)) if n else float("nan"),
+        "time_below_min_speed_s": float(np.sum(dt * (speed < MIN_PROGRESS_SPEED))),
+        "mean_abs_jerk": float(np.sum(w * jerk)) if n else 0.0,
+        "max_abs_jerk": float(np.max(max_jerk)) if n else 0.0,
+        "max_abs_lateral_acceleration": float(np.max(lat_acc)) if n else 0.0,
+        "lane_changes": lane_changes,
+        "lane_changes_per_km": 1000.0 * lane_changes / max(progress, MIN_LANE_CHANGE_DISTANCE),
+        "min_ttc_s": min(min_ttc, TTC_CAP),
+        "headway_violation_frac": float(np.sum(w * (headway < HEADWAY_MIN))) if n else 0.0,
+        "decision_latency_ms": _finite(float(np.median(lat_ms))) if lat_ms.size else float("nan"),
+        "decision_latency_p95_ms": (_finite(float(np.percentile(lat_ms, 95)))
+                                    if lat_ms.size else float("nan")),
+        "score_progress": progress_term,
+        "score_ttc": ttc_term,
+        "score_speed": speed_term,
+        "score_comfort": comfort_term,
+        "driving_score": driving_score(collision, offroad, progress_term, ttc_term,
+                                       speed_term, comfort_term),
+    }

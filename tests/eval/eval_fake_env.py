@@ -1,0 +1,97 @@
+"""A tiny scripted env returning exactly ``INFO_KEYS`` and a seeded random agent, for fast tests.
+
+Importing this module registers the env ``eval_test/FakeDriving-v0`` and the agent ``eval-fake``.
+Dynamics: 1-D, speed changes by ``(action - 1) * accel * dt`` per step. Seeds with
+``seed % collide_mod == 0`` collide at step ``collide_step`` (at fault when the seed is even).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from epsilon_gym.agents import register_agent
+from epsilon_gym.envs.info_keys import INFO_KEYS
+
+ENV_ID = "eval_test/FakeDriving-v0"
+AGENT = "eval-fake"
+DEFAULTS = {"duration": 8, "dt": 0.5, "speed_limit": 30.0, "accel": 2.0,
+            "collide_mod": 4, "collide_step": 3}
+
+
+class FakeDrivingEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None):
+        self.config = {**DEFAULTS, **(config or {})}
+        self.render_mode = render_mode
+        self.observation_space = spaces.Box(-np.inf, np.inf, (2,), np.float64)
+        self.action_space = spaces.Discrete(3)
+
+    def _info(self, collision=False, lane_change=False, action=None) -> dict:
+        info = {
+            "time": self.t * self.config["dt"], "speed": self.speed,
+            "speed_limit": self.config["speed_limit"], "crashed": self.crashed,
+            "collision": collision, "at_fault": collision and self.seed_ % 2 == 0,
+            "offroad": False, "lane": self.lane, "lane_change": lane_change,
+            "acceleration": self.acc, "jerk": abs(self.jerk), "max_abs_jerk": abs(self.jerk),
+            "lateral_acceleration": 0.5 if lane_change else 0.0,
+            "min_ttc": 0.0 if collision else float("inf"),
+            "time_headway": 2.0, "progress": self.progress, "step_progress": self.step_progress,
+            "action": action, "rewards": {"speed": self.speed / 30.0},
+        }
+        assert tuple(info) == INFO_KEYS
+        return info
+
+    def _obs(self):
+        return np.array([self.speed, float(self.lane)])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.seed_ = int(seed or 0)
+        self.t, self.lane, self.crashed = 0, 1, False
+        self.speed = 20.0 + float(self.np_random.uniform(0, 5))
+        self.acc = self.jerk = self.progress = self.step_progress = 0.0
+        return self._obs(), self._info()
+
+    def step(self, action):
+        c, dt = self.config, self.config["dt"]
+        acc = (int(action) - 1) * c["accel"]
+        self.jerk, self.acc = (acc - self.acc) / dt, acc
+        self.speed = max(0.0, self.speed + acc * dt)
+        self.step_progress = self.speed * dt
+        self.progress += self.step_progress
+        self.t += 1
+        lane_change = self.t == 2
+        self.lane += int(lane_change)
+        collision = self.seed_ % c["collide_mod"] == 0 and self.t == c["collide_step"]
+        self.crashed = self.crashed or collision
+        terminated = self.crashed
+        truncated = not terminated and self.t >= c["duration"]
+        return (self._obs(), self.speed / 30.0, terminated, truncated,
+                self._info(collision, lane_change, action))
+
+    def render(self):
+        frame = np.zeros((31, 47, 3), np.uint8)
+        frame[:, : int(self.t * 47 / self.config["duration"])] = 200
+        return frame
+
+
+class FakeAgent:
+    """Seeded random actions; a red corner as overlay."""
+
+    def reset(self, env, seed=None):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation, info):
+        return int(self.rng.integers(0, 3))
+
+    def render_overlay(self, frame, env):
+        frame[:4, :4] = (255, 0, 0)
+        return frame
+
+
+if ENV_ID not in gym.registry:
+    gym.register(ENV_ID, entry_point=FakeDrivingEnv)
+register_agent(AGENT, FakeAgent)
