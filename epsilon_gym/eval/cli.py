@@ -15,15 +15,23 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 DEFAULT_OUT = "eval_results"
 
 
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options to ``parser``."""
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = __doc__.split("Examples::", 1)[1]
+    parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1]
     parser.add_argument("--agent", action="append", default=[], metavar="NAME",
                         help="agent name (repeat to compare several); sb3:<model.zip> loads SB3")
     parser.add_argument("--env", action="append", default=[], metavar="ID",
@@ -32,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--suite", metavar="NAME", help="a named seed suite (all its scenarios)")
     parser.add_argument("--config", metavar="JSON", default="{}",
                         help="env config overrides, as JSON or a path to a .json file")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--workers", type=int, default=_cores(),
                         help="parallel episodes (default: one per core)")
     parser.add_argument("--backend", default="local", choices=("local", "ray"),
                         help="local processes (default) or Ray tasks (optional extra)")
@@ -118,11 +126,16 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError("--workers must be >= 1")
         if args.video < 0:
             raise ValueError("--video must be >= 0")
-        summary = evaluate(args.agent, scenarios_from_args(args), args.out, workers=args.workers,
-                           backend=args.backend, resume=args.resume, video=args.video,
-                           video_format=args.video_format, imports=args.imports,
-                           progress=not args.no_progress, reps=args.bootstrap_reps,
-                           plots=not args.no_plots)
+        try:
+            summary = evaluate(args.agent, scenarios_from_args(args), args.out,
+                               workers=args.workers, backend=args.backend, resume=args.resume,
+                               video=args.video, video_format=args.video_format,
+                               imports=args.imports, progress=not args.no_progress,
+                               reps=args.bootstrap_reps, plots=not args.no_plots)
+        except KeyboardInterrupt:
+            print(f"\ninterrupted: finished episodes are in {args.out}/episodes.jsonl; rerun the "
+                  "same command with --resume to continue", file=sys.stderr)
+            return 130
     print((Path(args.out) / "leaderboard.md").read_text())
     n = sum(r["episodes"] for r in summary["results"] if r["env_id"] != "all")
     print(f"{n} episodes; wrote {args.out}/episodes.jsonl, summary.json, leaderboard.md, "

@@ -27,10 +27,11 @@ def check_agents(names: Sequence[str]) -> None:
 
 
 def available_envs() -> list[str]:
-    """The registered ``epsilon_gym/*`` env ids (and those of other non-gymnasium namespaces)."""
+    """The registered namespaced env ids (``epsilon_gym/*``, plugins), gymnasium's own excluded."""
     import gymnasium as gym
 
-    return sorted(i for i, spec in gym.registry.items() if spec.namespace)
+    return sorted(i for i, spec in gym.registry.items()
+                  if spec.namespace and not str(spec.entry_point).startswith("gymnasium."))
 
 
 def check_envs(env_ids: Sequence[str]) -> None:

@@ -3,9 +3,13 @@
 Importing this module registers the env ``eval_test/FakeDriving-v0`` and the agent ``eval-fake``.
 Dynamics: 1-D, speed changes by ``(action - 1) * accel * dt`` per step. Seeds with
 ``seed % collide_mod == 0`` collide at step ``collide_step`` (at fault when the seed is even).
+The environment variable ``EVAL_FAKE_STEP_SLEEP`` [s] slows each step (to kill a run mid-way).
 """
 
 from __future__ import annotations
+
+import os
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -56,6 +60,7 @@ class FakeDrivingEnv(gym.Env):
         return self._obs(), self._info()
 
     def step(self, action):
+        time.sleep(float(os.environ.get("EVAL_FAKE_STEP_SLEEP", 0)))
         c, dt = self.config, self.config["dt"]
         acc = (int(action) - 1) * c["accel"]
         self.jerk, self.acc = (acc - self.acc) / dt, acc

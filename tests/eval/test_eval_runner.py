@@ -227,3 +227,34 @@ def test_store_skips_bad_lines_and_duplicates(tmp_path):
                        "y": 2.5}]
     assert store.path.read_text().endswith("}\n") and len(store.path.read_text().splitlines()) == 1
     assert canonical_config({"b": 1, "a": {"d": 2, "c": 3}}) == '{"a":{"c":3,"d":2},"b":1}'
+
+
+def test_resume_after_a_real_kill(tmp_path):
+    """SIGKILL a CLI run mid-way, resume it: same summary as an uninterrupted run."""
+    import os
+    import subprocess
+    import time
+    from pathlib import Path
+
+    seeds = list(range(12))
+    full = without_timing(run(tmp_path / "full", seeds=seeds))
+    out = tmp_path / "killed"
+    env = dict(os.environ, EVAL_FAKE_STEP_SLEEP="0.02",
+               PYTHONPATH=os.pathsep.join([str(Path(__file__).parent), *sys.path]))
+    proc = subprocess.Popen([sys.executable, "-m", "epsilon_gym.cli", "evaluate", "--import",
+                             "eval_fake_env", "--agent", fake.AGENT, "--env", fake.ENV_ID,
+                             "--seeds", "0-11", "--workers", "1", "--out", str(out),
+                             "--no-progress", "--no-plots"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path, deadline = out / "episodes.jsonl", time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None:
+        if path.exists() and len(path.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait()
+    done = len(path.read_text().splitlines())
+    assert 3 <= done < len(seeds), "the run should be killed part-way"
+    assert not (out / "summary.json").exists()
+    assert without_timing(run(out, seeds=seeds, resume=True)) == full
+    assert len(EpisodeStore(out).load()) == len(path.read_text().splitlines()) == len(seeds)
