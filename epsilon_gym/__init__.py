@@ -1,3 +1,21 @@
-"""epsilon-gym: interactive highway traffic, the EPSILON planner as expert, and SB3 agents."""
+"""epsilon-gym: interactive highway traffic, the EPSILON planner as expert, and SB3 agents.
+
+Importing the package registers the env ids (string entry points, nothing heavy imported):
+``epsilon_gym/Highway-v0``, ``epsilon_gym/CutIn-v0``, ``epsilon_gym/Merge-v0``,
+``epsilon_gym/StopAndGo-v0``.
+"""
+
+from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
+
+ENV_IDS = {
+    "epsilon_gym/Highway-v0": "epsilon_gym.envs.scenarios:HighwayEnv",
+    "epsilon_gym/CutIn-v0": "epsilon_gym.envs.scenarios:CutInEnv",
+    "epsilon_gym/Merge-v0": "epsilon_gym.envs.scenarios:MergeEnv",
+    "epsilon_gym/StopAndGo-v0": "epsilon_gym.envs.scenarios:StopAndGoEnv",
+}
+
+for _id, _entry in ENV_IDS.items():
+    if _id not in registry:
+        register(id=_id, entry_point=_entry)

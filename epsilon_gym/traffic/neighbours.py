@@ -35,6 +35,19 @@ class LaneFrame:
     nearest: np.ndarray
 
 
+def _scan(occ_sorted: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each sorted position: the next member strictly after it and the previous strictly
+    before it (positions; n / -1 when none)."""
+    pos = np.arange(n)
+    nxt = np.empty(occ_sorted.shape, dtype=np.int64)
+    prv = np.empty(occ_sorted.shape, dtype=np.int64)
+    nxt[..., -1] = n
+    prv[..., 0] = -1
+    nxt[..., :-1] = np.minimum.accumulate(np.where(occ_sorted, pos, n)[..., :0:-1], axis=-1)[..., ::-1]
+    prv[..., 1:] = np.maximum.accumulate(np.where(occ_sorted, pos, -1)[..., :-1], axis=-1)
+    return nxt, prv
+
+
 def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Leader and follower of every vehicle among the occupants of one lane.
 
@@ -44,14 +57,19 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
     """
     n = s.shape[-1]
     order = np.argsort(s, axis=-1, kind="stable")
+    if s.ndim == 2:  # fast path for (lanes, N)
+        rows = np.arange(s.shape[0])[:, None]
+        occ_sorted = occ[rows, order]
+        nxt, prv = _scan(occ_sorted, n)
+        lead_sorted = np.where(nxt < n, order[rows, np.minimum(nxt, n - 1)], -1)
+        foll_sorted = np.where(prv >= 0, order[rows, np.maximum(prv, 0)], -1)
+        leader = np.empty_like(lead_sorted)
+        follower = np.empty_like(foll_sorted)
+        leader[rows, order] = lead_sorted
+        follower[rows, order] = foll_sorted
+        return leader, follower
     occ_sorted = np.take_along_axis(occ, order, axis=-1)
-    pos = np.arange(n)
-    nxt = np.minimum.accumulate(np.where(occ_sorted, pos, n)[..., ::-1], axis=-1)[..., ::-1]
-    prv = np.maximum.accumulate(np.where(occ_sorted, pos, -1), axis=-1)
-    pad_hi = np.full(s.shape[:-1] + (1,), n)
-    pad_lo = np.full(s.shape[:-1] + (1,), -1)
-    nxt = np.concatenate([nxt[..., 1:], pad_hi], axis=-1)
-    prv = np.concatenate([pad_lo, prv[..., :-1]], axis=-1)
+    nxt, prv = _scan(occ_sorted, n)
     lead_sorted = np.where(nxt < n, np.take_along_axis(order, np.minimum(nxt, n - 1), -1), -1)
     foll_sorted = np.where(prv >= 0, np.take_along_axis(order, np.maximum(prv, 0), -1), -1)
     leader = np.empty_like(lead_sorted)
@@ -63,32 +81,40 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
     """Project every vehicle on every lane and find its neighbours there."""
-    ss, dd, pp, kk, oc, on, ld, fl = [], [], [], [], [], [], [], []
-    half_w = 0.5 * np.asarray(tr.width)
-    for lane in road.lanes:
-        s, d = to_frenet(lane, tr.x, tr.y)
-        x0, x1 = lane.x_range
-        within = (tr.x >= x0 - 1.0) & (tr.x <= x1 + (0.0 if lane.ends else 1.0)) & tr.active
-        occ = within & (np.abs(d) < 0.5 * lane.width + half_w - OVERLAP_MIN)
-        dpsi = -(tr.heading - lane_heading(lane, s))
-        lead, foll = sorted_neighbours(s, occ)
-        ss.append(s), dd.append(d), pp.append(dpsi), oc.append(occ), on.append(within)
-        kk.append(lane_curvature(lane, s))
-        ld.append(lead), fl.append(foll)
-    stack = lambda a: np.stack(a, axis=-1)  # noqa: E731
-    d = stack(dd)
-    on = stack(on)
+    half_w = 0.5 * np.asarray(tr.width)[..., None]
+    if road.parallel_x:  # all lanes straight along +x: one fused computation for every lane
+        s = tr.x[..., None] - road._x0
+        d = road._y0 - tr.y[..., None]
+        dpsi = np.broadcast_to(-tr.heading[..., None], s.shape)
+        kappa = np.zeros(s.shape)
+    else:
+        parts = [to_frenet(lane, tr.x, tr.y) for lane in road.lanes]
+        s = np.stack([p[0] for p in parts], axis=-1)
+        d = np.stack([p[1] for p in parts], axis=-1)
+        dpsi = np.stack([-(tr.heading - lane_heading(ln, p[0])) for ln, p in zip(road.lanes, parts)], axis=-1)
+        kappa = np.stack([lane_curvature(ln, p[0]) for ln, p in zip(road.lanes, parts)], axis=-1)
+    x = tr.x[..., None]
+    on = (x >= road._x0 - 1.0) & (x <= road._x1 + np.where(road._ends, 0.0, 1.0)) & tr.active[..., None]
+    occ = on & (np.abs(d) < 0.5 * road._w + half_w - OVERLAP_MIN)
+    # neighbours on every lane at once: lanes become a batch axis
+    lead, foll = sorted_neighbours(np.swapaxes(s, -1, -2), np.swapaxes(occ, -1, -2))
     nearest = np.argmin(np.where(on, np.abs(d), np.inf), axis=-1)
-    return LaneFrame(stack(ss), d, stack(pp), stack(kk), stack(oc), on, stack(ld), stack(fl), nearest)
+    return LaneFrame(s, d, dpsi, kappa, occ, on, np.swapaxes(lead, -1, -2), np.swapaxes(foll, -1, -2), nearest)
 
 
 def take_lane(a: np.ndarray, lane: np.ndarray) -> np.ndarray:
     """``a[..., i, lane[..., i]]``: pick per vehicle one lane's entry of a (…, N, L) array."""
+    if a.ndim == 2:  # unbatched fast path
+        return a[np.arange(a.shape[0]), lane]
     return np.take_along_axis(a, lane[..., None], axis=-1)[..., 0]
 
 
 def take_vehicle(a: np.ndarray, idx: np.ndarray, fill: float = 0.0) -> np.ndarray:
-    """``a[..., idx]`` along the vehicle axis, ``fill`` where idx is -1 (a: (…, N))."""
-    a = np.broadcast_to(a, idx.shape[:-1] + np.shape(a)[-1:])
-    out = np.take_along_axis(a, np.maximum(idx, 0), axis=-1)
+    """``a[..., idx]`` along the vehicle axis, ``fill`` where idx is -1.
+
+    ``a`` is (N,) (e.g. driver parameters shared by the batch) or has idx's batch shape.
+    """
+    a = np.asarray(a)
+    safe = np.maximum(idx, 0)
+    out = a[safe] if a.ndim == 1 else np.take_along_axis(a, safe, axis=-1)
     return np.where(idx >= 0, out, fill)

@@ -66,9 +66,20 @@ class RoadGeometry:
     """All lanes of a scenario; lane ``i`` is ``lanes[i]``."""
 
     lanes: tuple[Lane, ...]
+    parallel_x: bool = field(init=False, default=False)  # all lanes straight along +x
 
     def __len__(self) -> int:
         return len(self.lanes)
+
+    def __post_init__(self) -> None:
+        lanes = self.lanes
+        parallel = all(ln.is_straight and abs(ln.seg_dir[0, 1]) < 1e-12 and ln.seg_dir[0, 0] > 0 for ln in lanes)
+        object.__setattr__(self, "parallel_x", parallel)
+        object.__setattr__(self, "_x0", np.array([ln.points[0, 0] for ln in lanes]))
+        object.__setattr__(self, "_x1", np.array([ln.points[-1, 0] for ln in lanes]))
+        object.__setattr__(self, "_y0", np.array([ln.points[0, 1] for ln in lanes]))
+        object.__setattr__(self, "_w", np.array([ln.width for ln in lanes]))
+        object.__setattr__(self, "_ends", np.array([ln.ends for ln in lanes]))
 
     @property
     def speed_limits(self) -> np.ndarray:

@@ -1,8 +1,8 @@
 """One tick of the traffic world: IDM + MOBIL + pure pursuit + kinematic bicycle + collisions.
 
-The same function steps the env's traffic (one batch row) and the planner's imagined futures
-(hundreds of rows). Vehicle 0 is the ego by convention: it is checked for collisions against
-every vehicle; other vehicles are checked against their leaders.
+The same function steps the env's traffic (unbatched, shape (N,)) and the planner's imagined
+futures (shape (B, N)). Vehicle 0 is the ego by convention: it is checked for collisions
+against every vehicle; other vehicles are checked against their leaders.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from .road import RoadGeometry
 from .state import Traffic
 
 MIN_LOOKAHEAD, MAX_LOOKAHEAD = 6.0, 60.0  # [m] pure-pursuit look-ahead bounds
+IDM_FIELDS = ("v0", "a", "b", "T", "s0", "delta", "b_max", "gap_offset")
+LANE_CHANGE_REACH = 1.5  # a lane is a lane-change candidate within 1.5 lane widths
 
 
 @dataclass
@@ -30,90 +32,120 @@ class TickResult:
     ego_hit: np.ndarray
 
 
-def _params(tr: Traffic, shape):
-    b = lambda v: np.broadcast_to(v, shape)  # noqa: E731
-    return {k: b(getattr(tr, k)) for k in (
-        "length", "v0", "a", "b", "T", "s0", "delta", "b_max", "gap_offset", "politeness",
-        "lc_threshold", "b_safe", "lookahead_time", "lc_delay",
-    )}
+def _fit(v, shape) -> np.ndarray:
+    """``v`` broadcast to ``shape`` (no-op when it already has it)."""
+    v = np.asarray(v)
+    return v if v.shape == shape else np.broadcast_to(v, shape)
 
 
-def _idm_vs(p, me, lead, frame, lane, v_long, lane_end_gap):
-    """IDM acceleration of vehicles ``me`` (index array, None = every vehicle itself) behind
-    vehicles ``lead`` (-1 = none), measured along ``lane`` (per-vehicle lane ids). A lane end
-    closer than the leader acts as a standing obstacle."""
-    s_lane = take_lane(frame.s, lane)
-    s_me = s_lane if me is None else take_vehicle(s_lane, me)
-    half = 0.5 * p["length"]
-    half_me = half if me is None else take_vehicle(half, me)
-    gap = np.where(lead >= 0, take_vehicle(s_lane, lead) - s_me - half_me - take_vehicle(half, lead), NO_GAP)
-    v_lead = take_vehicle(v_long, lead)
-    at_end = lane_end_gap < gap
-    gap = np.where(at_end, lane_end_gap, gap)
-    v_lead = np.where(at_end, 0.0, v_lead)
-    v_me = v_long if me is None else take_vehicle(v_long, me)
-    dv = np.where(gap < NO_GAP, v_me - v_lead, 0.0)
-    q = p if me is None else {k: take_vehicle(v, me, 1.0) for k, v in p.items()}
-    return idm_acceleration(v_me, q["v0"], gap, dv, q["a"], q["b"], q["T"], q["s0"],
-                            q["delta"], q["b_max"], q["gap_offset"])
+def _rows(table: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Rows ``idx`` (-1 -> row 0, mask it yourself) of a per-vehicle table (…, N, K)."""
+    safe = np.maximum(idx, 0)
+    if table.ndim == 2:
+        return table[safe]
+    return np.take_along_axis(table, safe[..., None], axis=-2)
+
+
+class _Idm:
+    """IDM evaluations for (follower, leader) pairs along given lanes, sharing per-tick data.
+
+    A *table* stacks, per vehicle, its position along one lane with its speed, half-length and
+    IDM parameters, so each evaluation gathers its followers and leaders in two indexing ops.
+    """
+
+    def __init__(self, road: RoadGeometry, tr: Traffic, frame: LaneFrame, v_long: np.ndarray):
+        self.frame = frame
+        shape = tr.x.shape
+        self.common = [_fit(v, shape) for v in
+                       (v_long, 0.5 * np.asarray(tr.length), *(getattr(tr, k) for k in IDM_FIELDS))]
+        self.ends = np.array([ln.ends for ln in road.lanes])
+        self.lane_len = np.array([ln.length for ln in road.lanes])
+
+    def table(self, lane: np.ndarray) -> np.ndarray:
+        """Per-vehicle rows [s on lane, v, half length, v0, a, b, T, s0, delta, b_max, gap_offset]."""
+        return np.stack([take_lane(self.frame.s, lane), *self.common], axis=-1)
+
+    def end_gap(self, lane: np.ndarray, table: np.ndarray) -> np.ndarray | float:
+        """Gap [m] from each vehicle's front bumper to the end of ``lane`` (NO_GAP if it goes on)."""
+        if not self.ends.any():
+            return NO_GAP
+        return np.where(self.ends[lane], self.lane_len[lane] - table[..., 0] - table[..., 2], NO_GAP)
+
+    def accel(self, table, me, lead, end_gap=NO_GAP) -> np.ndarray:
+        """IDM acceleration of vehicles ``me`` (None: every vehicle itself; -1: none -> 0)
+        behind ``lead`` (-1: free road), along the lane ``table`` was built for."""
+        q = table if me is None else _rows(table, me)
+        ld = _rows(table, lead)
+        has_lead = lead >= 0
+        gap = np.where(has_lead, ld[..., 0] - q[..., 0] - q[..., 2] - ld[..., 2], NO_GAP)
+        v_lead = ld[..., 1]
+        if not np.isscalar(end_gap):
+            at_end = end_gap < gap
+            gap = np.where(at_end, end_gap, gap)
+            v_lead = np.where(at_end, 0.0, v_lead)
+        v = q[..., 1]
+        dv = np.where(gap < NO_GAP, v - v_lead, 0.0)
+        a = idm_acceleration(v, q[..., 3], gap, dv, q[..., 4], q[..., 5], q[..., 6], q[..., 7],
+                             q[..., 8], q[..., 9], q[..., 10])
+        return a if me is None else np.where(me >= 0, a, 0.0)
 
 
 def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> dict:
     """IDM accelerations [m/s^2] in the current and target lanes, and MOBIL lane choices.
 
-    Returns ``accel`` (model acceleration), ``target_lane`` (after MOBIL), ``changed`` (bool).
+    Returns ``accel`` (model acceleration: min over current and target lane while changing),
+    ``target_lane`` (after MOBIL), ``fire`` (vehicles whose decision clock fired: every
+    ``lc_delay`` seconds on a fixed phase) and ``due`` (those that took a MOBIL decision).
     """
-    shape = tr.x.shape
-    p = _params(tr, shape)
     lane, tgt = frame.nearest, tr.target_lane
     v_long = tr.speed * np.cos(take_lane(frame.dpsi, lane))
-    ends = np.array([ln.ends for ln in road.lanes])
-    lengths = np.array([ln.length for ln in road.lanes])
-
-    def end_gap(ln, me=None):
-        s = take_lane(frame.s, ln)
-        if me is not None:
-            s = take_vehicle(s, me)
-        return np.where(ends[ln], lengths[ln] - s - 0.5 * (p["length"] if me is None else take_vehicle(p["length"], me)), NO_GAP)
-
+    idm = _Idm(road, tr, frame, v_long)
+    t_cur = idm.table(lane)
     lead_cur = take_lane(frame.leader, lane)
-    a_cur = _idm_vs(p, None, lead_cur, frame, lane, v_long, end_gap(lane))
-    lead_tgt = take_lane(frame.leader, tgt)
-    a_tgt = _idm_vs(p, None, lead_tgt, frame, tgt, v_long, end_gap(tgt))
-    accel = np.where(tgt != lane, np.minimum(a_cur, a_tgt), a_cur)
+    a_cur = idm.accel(t_cur, None, lead_cur, idm.end_gap(lane, t_cur))
+    changing = tgt != lane
+    accel = a_cur
+    if np.any(changing):
+        t_tgt = idm.table(tgt)
+        a_tgt = idm.accel(t_tgt, None, take_lane(frame.leader, tgt), idm.end_gap(tgt, t_tgt))
+        accel = np.where(changing, np.minimum(a_cur, a_tgt), a_cur)
 
-    # MOBIL for vehicles whose decision timer ran out and who are not changing lanes.
-    due = tr.mobil & tr.active & ~tr.crashed & (tr.lc_timer <= 0) & (tgt == lane) & (tr.speed > 1)
-    new_tgt = tgt.copy()
+    # MOBIL (Kesting, Treiber & Helbing 2007) for vehicles whose decision timer ran out.
+    on_ending_lane = idm.ends[lane]
+    fire = tr.lc_timer <= 1e-9
+    due = (fire & tr.mobil & tr.active & ~tr.crashed & ~changing
+           & ((tr.speed > 1.0) | on_ending_lane))
+    new_tgt = tgt
     if np.any(due):
-        best_gain = np.full(shape, -np.inf)
+        new_tgt = tgt.copy()
+        best_gain = np.full(tr.x.shape, -np.inf)
+        me = np.broadcast_to(np.arange(tr.n), tr.x.shape)
         foll_cur = take_lane(frame.follower, lane)
-        me = np.broadcast_to(np.arange(shape[-1]), shape)
-        # old follower: behind me now, behind my leader after I leave
-        a_fo_now = _idm_vs(p, foll_cur, me, frame, lane, v_long, NO_GAP)
-        a_fo_after = _idm_vs(p, foll_cur, lead_cur, frame, lane, v_long, NO_GAP)
-        d_old = np.where(foll_cur >= 0, a_fo_after - a_fo_now, 0.0)
+        # old follower: behind me now, behind my leader once I leave
+        d_old = idm.accel(t_cur, foll_cur, lead_cur) - idm.accel(t_cur, foll_cur, me)
+        b_safe = np.asarray(tr.b_safe)
         for side in (road.left_ids, road.right_ids):
             cand = side[lane]
             ok = due & (cand >= 0)
             if not np.any(ok):
                 continue
             c = np.maximum(cand, 0)
-            ok &= take_lane(frame.on, c)
+            d_c = take_lane(frame.d, c)
+            ok &= take_lane(frame.on, c) & (np.abs(d_c) < LANE_CHANGE_REACH * road.widths[c])
+            if not np.any(ok):
+                continue
+            t_c = idm.table(c)
             lead_new = take_lane(frame.leader, c)
             foll_new = take_lane(frame.follower, c)
-            a_self = _idm_vs(p, None, lead_new, frame, c, v_long, end_gap(c))
-            a_fn_before = _idm_vs(p, foll_new, lead_new, frame, c, v_long, NO_GAP)
-            a_fn_after = _idm_vs(p, foll_new, me, frame, c, v_long, NO_GAP)
-            d_new = np.where(foll_new >= 0, a_fn_after - a_fn_before, 0.0)
-            safe = (np.where(foll_new >= 0, a_fn_after, 0.0) >= -p["b_safe"]) & (a_self >= -p["b_safe"])
-            gain = a_self - a_cur + p["politeness"] * (d_new + d_old)
-            choose = ok & safe & (gain > p["lc_threshold"]) & (gain > best_gain)
+            a_self = idm.accel(t_c, None, lead_new, idm.end_gap(c, t_c))
+            a_fn_after = idm.accel(t_c, foll_new, me)
+            d_new = a_fn_after - idm.accel(t_c, foll_new, lead_new)
+            safe = (a_fn_after >= -b_safe) & (a_self >= -b_safe)
+            gain = a_self - a_cur + np.asarray(tr.politeness) * (d_new + d_old)
+            choose = ok & safe & (gain > np.asarray(tr.lc_threshold)) & (gain > best_gain)
             new_tgt = np.where(choose, cand, new_tgt)
             best_gain = np.where(choose, gain, best_gain)
-    changed = new_tgt != tgt
-    return {"accel": accel, "target_lane": new_tgt, "changed": changed, "due": due,
-            "v_long": v_long, "a_current_lane": a_cur}
+    return {"accel": accel, "target_lane": new_tgt, "due": due, "fire": fire, "v_long": v_long}
 
 
 def pure_pursuit_steer(tr: Traffic, frame: LaneFrame, lane: np.ndarray) -> np.ndarray:
@@ -124,25 +156,30 @@ def pure_pursuit_steer(tr: Traffic, frame: LaneFrame, lane: np.ndarray) -> np.nd
     """
     d = take_lane(frame.d, lane)
     dpsi = take_lane(frame.dpsi, lane)
-    kappa = take_lane(frame.kappa, lane)
     look = np.clip(tr.lookahead_time * tr.speed, MIN_LOOKAHEAD, MAX_LOOKAHEAD)
-    alpha = np.arctan2(-d + 0.5 * kappa * look * look, look) - dpsi  # left-positive
+    lateral = -d
+    if np.any(frame.kappa):
+        lateral = lateral + 0.5 * take_lane(frame.kappa, lane) * look * look
+    alpha = np.arctan2(lateral, look) - dpsi  # left-positive
     delta_left = np.arctan(2.0 * tr.length * np.sin(alpha) / look)
     return -np.clip(delta_left, -MAX_STEER, MAX_STEER)  # world frame: positive turns toward +y
 
 
 def step(road: RoadGeometry, tr: Traffic, dt: float, frame: LaneFrame | None = None) -> TickResult:
-    """Advance ``tr`` in place by dt [s]; returns the pre-tick frame and the ego's collisions."""
+    """Advance ``tr`` in place by dt [s]; ``frame`` is ``lane_frame(road, tr)`` if already known.
+    Returns the pre-tick frame and the ego's collision partner."""
     if frame is None:
         frame = lane_frame(road, tr)
     model = driver_accelerations(road, tr, frame)
     tr.target_lane = model["target_lane"]
-    tr.lc_timer = np.where(model["due"], tr.lc_delay, tr.lc_timer - dt)
+    # each vehicle's MOBIL clock fires every lc_delay seconds, keeping its phase
+    tr.lc_timer = np.where(model["fire"], tr.lc_timer + tr.lc_delay, tr.lc_timer) - dt
     tr.lane = frame.nearest
     accel = np.where(np.isnan(tr.accel_cmd), model["accel"], tr.accel_cmd)
     steer = np.where(np.isnan(tr.steer_cmd), pure_pursuit_steer(tr, frame, tr.target_lane), tr.steer_cmd)
-    accel = np.where(tr.crashed, -np.asarray(tr.b_max) * (tr.speed > 0), accel)
-    steer = np.where(tr.crashed, 0.0, steer)
+    if np.any(tr.crashed):
+        accel = np.where(tr.crashed, -np.asarray(tr.b_max) * (tr.speed > 0), accel)
+        steer = np.where(tr.crashed, 0.0, steer)
     active = tr.active
     tr.accel = np.where(active, accel, 0.0)
     tr.steer = np.where(active, steer, 0.0)
@@ -154,30 +191,44 @@ def step(road: RoadGeometry, tr: Traffic, dt: float, frame: LaneFrame | None = N
     return TickResult(frame, check_collisions(tr, frame))
 
 
+def _overlap_pairs(tr: Traffic, i, j, L, W) -> np.ndarray:
+    """Box overlap of vehicles i and j (index arrays of equal shape, -1 = no partner), with a
+    cheap circle pre-check so the separating-axis test only runs when boxes are close."""
+    xi, yi, xj, yj = take_vehicle(tr.x, i), take_vehicle(tr.y, i), take_vehicle(tr.x, j), take_vehicle(tr.y, j)
+    Li, Wi, Lj, Wj = take_vehicle(L, i), take_vehicle(W, i), take_vehicle(L, j), take_vehicle(W, j)
+    r = 0.5 * (np.hypot(Li, Wi) + np.hypot(Lj, Wj))
+    near = (i >= 0) & (j >= 0) & ((xi - xj) ** 2 + (yi - yj) ** 2 < r * r)
+    if not np.any(near):
+        return near
+    hit = boxes_overlap(xi, yi, take_vehicle(tr.heading, i), Li, Wi,
+                        xj, yj, take_vehicle(tr.heading, j), Lj, Wj)
+    return near & hit
+
+
 def check_collisions(tr: Traffic, frame: LaneFrame) -> np.ndarray:
     """Mark crashed vehicles in place: the ego (vehicle 0) against all, every other vehicle
     against its leaders in its lane and its target lane. Returns the ego's partner or -1."""
-    L = np.broadcast_to(tr.length, tr.x.shape)
-    W = np.broadcast_to(tr.width, tr.x.shape)
-    ego_hits = boxes_overlap(
-        tr.x[..., :1], tr.y[..., :1], tr.heading[..., :1], L[..., :1], W[..., :1],
-        tr.x, tr.y, tr.heading, L, W,
-    ) & tr.active
-    ego_hits[..., 0] = False
-    crashed = tr.crashed | ego_hits
-    crashed[..., 0] |= ego_hits.any(axis=-1)
-    n = tr.x.shape[-1]
-    flat = crashed.reshape(-1)
-    base = (np.arange(flat.size) // n * n).reshape(crashed.shape)
-    for lead in (take_lane(frame.leader, frame.nearest), take_lane(frame.leader, tr.target_lane)):
-        hit = (lead > 0) & boxes_overlap(
-            tr.x, tr.y, tr.heading, L, W,
-            take_vehicle(tr.x, lead), take_vehicle(tr.y, lead), take_vehicle(tr.heading, lead),
-            take_vehicle(L, lead, 5.0), take_vehicle(W, lead, 2.0),
-        ) & tr.active
-        if np.any(hit):
-            flat |= hit.reshape(-1)
-            np.logical_or.at(flat, (base + lead)[hit], True)
-    tr.crashed = flat.reshape(crashed.shape)
+    shape = tr.x.shape
+    n = shape[-1]
+    L = _fit(tr.length, shape)
+    W = _fit(tr.width, shape)
+    me = _fit(np.arange(n), shape)
+    valid = tr.active & (me > 0)
+    lead_cur = take_lane(frame.leader, frame.nearest)
+    lead_tgt = take_lane(frame.leader, tr.target_lane)
+    # one batch of candidate pairs: (ego, every vehicle), (vehicle, its two leaders)
+    i = np.concatenate([np.zeros(shape, dtype=np.int64), np.where(valid & (lead_cur > 0), me, -1),
+                        np.where(valid & (lead_tgt > 0), me, -1)], axis=-1)
+    j = np.concatenate([np.where(valid, me, -1), lead_cur, lead_tgt], axis=-1)
+    j = np.where(i >= 0, j, -1)
+    hit = _overlap_pairs(tr, i, j, L, W)
+    ego_hits = hit[..., :n]
+    if not np.any(hit):
+        return np.full(shape[:-1], -1, dtype=np.int64)
+    flat = tr.crashed.reshape(-1).copy()
+    base = (np.arange(hit.size) // (3 * n) * n).reshape(hit.shape)
+    np.logical_or.at(flat, (base + i)[hit], True)
+    np.logical_or.at(flat, (base + j)[hit], True)
+    tr.crashed = flat.reshape(shape)
     first = np.argmax(ego_hits, axis=-1)
     return np.where(ego_hits.any(axis=-1), first, -1)
