@@ -54,11 +54,18 @@ class EpsilonEnv(AbstractEnv):
         super().configure(config)
 
     def define_spaces(self) -> None:
+        """Build the action and observation types. The space objects are kept across resets
+        while they are unchanged, so a seed given to ``env.action_space.seed`` survives reset
+        (highway-env recreates them on every reset)."""
         self.action_type = make_action_type(self, self.config["action"])
         obs_cfg = {k: v for k, v in self.config["observation"].items() if k != "type"}
         self.observation_type = KinematicsObservation(self, **obs_cfg)
-        self.action_space = self.action_type.space()
-        self.observation_space = self.observation_type.space()
+        action_space = self.action_type.space()
+        observation_space = self.observation_type.space()
+        if self.action_space != action_space:
+            self.action_space = action_space
+        if self.observation_space != observation_space:
+            self.observation_space = observation_space
 
     # ---- scene ----------------------------------------------------------------------------
     def _build_road(self) -> tuple[RoadGeometry, object]:

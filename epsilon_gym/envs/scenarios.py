@@ -218,8 +218,10 @@ class MergeEnv(HighwayEnv):
         x, y, h = to_cartesian(ramp, s_on_ramp, 0.0)
         add = make_traffic(
             k, x=x, y=y, heading=h, speed=speed[order], lane=ramp_id, target_lane=ramp_id,
-            v0=speed[order] + 4.0, a=1.4, b=2.0, T=1.2, s0=2.0, politeness=0.0, b_safe=3.0,
-            lc_threshold=0.0, lookahead_time=1.2, lc_timer=0.5 * rng.integers(0, 2, k),
+            v0=float(self.config["speed_limit"]) * rng.uniform(0.8, 0.95, k), a=1.4, b=2.0, T=1.2,
+            s0=2.0, politeness=0.0, b_safe=3.0, lookahead_time=1.2,
+            # merging drivers take any safe gap (MOBIL threshold below any gain)
+            lc_threshold=-10.0, lc_timer=0.5 * rng.integers(0, 2, k),
         )
         self.traffic = _concat(tr, add)
         self.styles = np.concatenate([self.styles, np.full(k, 1)])

@@ -66,10 +66,16 @@ class _Idm:
         return np.stack([take_lane(self.frame.s, lane), *self.common], axis=-1)
 
     def end_gap(self, lane: np.ndarray, table: np.ndarray) -> np.ndarray | float:
-        """Gap [m] from each vehicle's front bumper to the end of ``lane`` (NO_GAP if it goes on)."""
+        """Gap [m] from each vehicle's front bumper to the end of ``lane``, seen as a standing
+        obstacle only once it is closer than the comfortable stopping distance
+        v^2 / (2 b) + s0 + 10 m (a driver on an acceleration lane does not crawl toward its
+        end from afar); NO_GAP otherwise or if the lane goes on."""
         if not self.ends.any():
             return NO_GAP
-        return np.where(self.ends[lane], self.lane_len[lane] - table[..., 0] - table[..., 2], NO_GAP)
+        gap = self.lane_len[lane] - table[..., 0] - table[..., 2]
+        v, b, s0 = table[..., 1], table[..., 5], table[..., 7]
+        near = self.ends[lane] & (gap < v * v / (2.0 * b) + s0 + 10.0)
+        return np.where(near, gap, NO_GAP)
 
     def accel(self, table, me, lead, end_gap=NO_GAP) -> np.ndarray:
         """IDM acceleration of vehicles ``me`` (None: every vehicle itself; -1: none -> 0)
@@ -105,13 +111,44 @@ def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> d
     a_cur = idm.accel(t_cur, None, lead_cur, idm.end_gap(lane, t_cur))
     changing = tgt != lane
     accel = a_cur
+    abort = np.zeros(tr.x.shape, dtype=bool)
     if np.any(changing):
         t_tgt = idm.table(tgt)
         a_tgt = idm.accel(t_tgt, None, take_lane(frame.leader, tgt), idm.end_gap(tgt, t_tgt))
         accel = np.where(changing, np.minimum(a_cur, a_tgt), a_cur)
+        # abort a MOBIL lane change that became unsafe for the new follower (still mostly in
+        # the old lane), as drivers do when someone closes the gap
+        me = np.broadcast_to(np.arange(tr.n), tr.x.shape)
+        a_fn = idm.accel(t_tgt, take_lane(frame.follower, tgt), me)
+        abort = changing & tr.mobil & (a_fn < -1.5 * np.asarray(tr.b_safe))
+
+    # Vehicles on an ending lane beside the lane they must merge into also follow that lane's
+    # leader (they slot in behind a gap instead of racing the main-road traffic).
+    on_ending_lane = idm.ends[lane]
+    if np.any(on_ending_lane):
+        merge_to = road.left_ids[lane]
+        c = np.maximum(merge_to, 0)
+        beside = on_ending_lane & (merge_to >= 0) & ~changing & (
+            np.abs(take_lane(frame.d, c)) < LANE_CHANGE_REACH * road.widths[c])
+        if np.any(beside):
+            a_merge = idm.accel(idm.table(c), None, take_lane(frame.leader, c))
+            accel = np.where(beside, np.minimum(accel, a_merge), accel)
+    # Courtesy: polite drivers (politeness >= 0.5) on a lane that an ending lane merges into
+    # also follow the merging vehicle ahead of them, opening a gap for it.
+    for k in np.flatnonzero(idm.ends & (road.left_ids >= 0)):
+        m = road.left_ids[k]
+        polite = (lane == m) & (np.asarray(tr.politeness) >= 0.5) & ~changing
+        if not np.any(polite):
+            continue
+        ramp_lead = frame.leader[..., k]
+        d_m = take_vehicle(frame.d[..., m], ramp_lead)
+        merging = polite & (ramp_lead >= 0) & (np.abs(d_m) < LANE_CHANGE_REACH * road.widths[m])
+        if np.any(merging):
+            lane_k = np.full(lane.shape, k)
+            a_yield = idm.accel(idm.table(lane_k), None, np.where(merging, ramp_lead, -1))
+            accel = np.where(merging, np.minimum(accel, a_yield), accel)
 
     # MOBIL (Kesting, Treiber & Helbing 2007) for vehicles whose decision timer ran out.
-    on_ending_lane = idm.ends[lane]
     fire = tr.lc_timer <= 1e-9
     due = (fire & tr.mobil & tr.active & ~tr.crashed & ~changing
            & ((tr.speed > 1.0) | on_ending_lane))
@@ -145,7 +182,26 @@ def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> d
             choose = ok & safe & (gain > np.asarray(tr.lc_threshold)) & (gain > best_gain)
             new_tgt = np.where(choose, cand, new_tgt)
             best_gain = np.where(choose, gain, best_gain)
+    new_tgt = np.where(abort, lane, new_tgt)
+    new_tgt = _resolve_conflicts(tr, frame, lane, new_tgt)
     return {"accel": accel, "target_lane": new_tgt, "due": due, "fire": fire, "v_long": v_long}
+
+
+def _resolve_conflicts(tr: Traffic, frame: LaneFrame, lane: np.ndarray, tgt: np.ndarray) -> np.ndarray:
+    """Two MOBIL drivers changing into the same lane side by side: the rear one stays."""
+    moving = (tgt != lane) & tr.mobil
+    if np.count_nonzero(moving) < 2:
+        return tgt
+    s_t = take_lane(frame.s, tgt)
+    same = (tgt[..., :, None] == tgt[..., None, :]) & moving[..., :, None] & moving[..., None, :]
+    ds = s_t[..., None, :] - s_t[..., :, None]  # j ahead of i when > 0
+    clearance = 0.5 * (np.asarray(tr.length)[..., :, None] + np.asarray(tr.length)[..., None, :]) \
+        + np.asarray(tr.s0)[..., :, None] + 0.5 * tr.speed[..., :, None]
+    conflict = same & (ds >= 0) & (ds < clearance)
+    n = tr.n
+    conflict &= ~np.eye(n, dtype=bool)
+    yield_ = conflict.any(axis=-1)
+    return np.where(yield_, lane, tgt)
 
 
 def pure_pursuit_steer(tr: Traffic, frame: LaneFrame, lane: np.ndarray) -> np.ndarray:
