@@ -16,7 +16,6 @@ import statistics
 import time
 
 import gymnasium as gym
-import numpy as np
 
 
 def measure_env(env_id: str, config: dict | None, seconds: float, seed: int = 0) -> dict:
@@ -59,16 +58,28 @@ def measure_env(env_id: str, config: dict | None, seconds: float, seed: int = 0)
 
 
 def bench_env(vehicles: int = 50, lanes: int = 4, frequency: int = 15, seconds: float = 20.0,
-              seed: int = 0) -> dict:
-    """Measure the three envs in one run and return the JSON-ready report."""
+              seed: int = 0, rounds: int = 3) -> dict:
+    """Measure the three envs in one run and return the JSON-ready report.
+
+    The envs are measured in ``rounds`` interleaved rounds of ``seconds / rounds`` each, and the
+    median round is kept, so background load hits all of them alike.
+    """
     # vehicles_count counts the other vehicles in both packages: + the ego = `vehicles` in total
     common = {"vehicles_count": vehicles - 1, "lanes_count": lanes, "simulation_frequency": frequency,
               "policy_frequency": 1, "duration": 40}
-    results = {
-        "epsilon_gym/Highway-v0": measure_env("epsilon_gym/Highway-v0", common, seconds, seed),
-        "highway-v0": measure_env("highway-v0", common, seconds, seed),
-        "highway-fast-v0": measure_env("highway-fast-v0", None, seconds, seed),
+    setups = {
+        "epsilon_gym/Highway-v0": common,
+        "highway-v0": common,
+        "highway-fast-v0": None,
     }
+    runs: dict[str, list[dict]] = {k: [] for k in setups}
+    for r in range(rounds):
+        for env_id, cfg in setups.items():
+            runs[env_id].append(measure_env(env_id, cfg, seconds / rounds, seed + 1000 * r))
+    results = {}
+    for env_id, rs in runs.items():
+        rs = sorted(rs, key=lambda x: x["sim_s_per_s"])
+        results[env_id] = dict(rs[len(rs) // 2], rounds=[x["sim_s_per_s"] for x in runs[env_id]])
     ours = results["epsilon_gym/Highway-v0"]["sim_s_per_s"]
     return {
         "envs": results,
@@ -95,6 +106,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--frequency", type=int, default=15, help="simulation frequency [Hz]")
     p.add_argument("--seconds", type=float, default=20.0, help="wall seconds per env (default 20)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
     p.add_argument("--json", metavar="PATH", help="write the report as JSON")
     q = sub.add_parser("planner", help="planner decision latency on recorded scenes")
     q.add_argument("--planners", default="eudm,eudm-nocfb,mpdm,ssc,eudm+ssc",
@@ -113,9 +125,9 @@ def _write_json(path: str, report: dict) -> None:
 
 def main(args: argparse.Namespace) -> int:
     if args.target == "env":
-        if args.vehicles < 2 or args.lanes < 2 or args.frequency < 1 or args.seconds <= 0:
-            raise ValueError("--vehicles >= 2, --lanes >= 2, --frequency >= 1 and --seconds > 0 are required")
-        report = bench_env(args.vehicles, args.lanes, args.frequency, args.seconds, args.seed)
+        if args.vehicles < 2 or args.lanes < 2 or args.frequency < 1 or args.seconds <= 0 or args.rounds < 1:
+            raise ValueError("--vehicles >= 2, --lanes >= 2, --frequency >= 1, --seconds > 0 and --rounds >= 1 are required")
+        report = bench_env(args.vehicles, args.lanes, args.frequency, args.seconds, args.seed, args.rounds)
         _print_env(report)
     else:
         from .planner_bench import bench_planners, print_planner_report
@@ -127,7 +139,3 @@ def main(args: argparse.Namespace) -> int:
         _write_json(args.json, report)
         print(f"wrote {args.json}")
     return 0
-
-
-def _median(xs) -> float:
-    return float(np.median(xs)) if len(xs) else float("nan")
