@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-NO_GAP = 1e6  # [m] gap used when there is no leader
+NO_GAP = 1e9  # [m] gap used when there is no leader (its interaction term is < 1e-14 a)
 
 
 def idm_acceleration(v, v0, gap, dv, a, b, T, s0, delta, b_max, gap_offset=0.0) -> np.ndarray:
@@ -18,6 +18,5 @@ def idm_acceleration(v, v0, gap, dv, a, b, T, s0, delta, b_max, gap_offset=0.0) 
     v = np.maximum(v, 0.0)
     free = 1.0 - np.power(v / np.maximum(v0, 0.1), delta)
     s_star = s0 + gap_offset + np.maximum(0.0, v * T + v * dv / (2.0 * np.sqrt(a * b)))
-    eff_gap = np.maximum(gap + gap_offset, 0.1)
-    interaction = np.where(gap >= NO_GAP, 0.0, (s_star / eff_gap) ** 2)
-    return np.clip(a * (free - interaction), -b_max, a)
+    ratio = s_star / np.maximum(gap + gap_offset, 0.1)
+    return np.minimum(np.maximum(a * (free - ratio * ratio), -b_max), a)

@@ -111,16 +111,18 @@ def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> d
     a_cur = idm.accel(t_cur, None, lead_cur, idm.end_gap(lane, t_cur))
     changing = tgt != lane
     accel = a_cur
-    abort = np.zeros(tr.x.shape, dtype=bool)
+    fire = tr.lc_timer <= 1e-9  # MOBIL decision clocks (every lc_delay, fixed phase)
+    abort = None
     if np.any(changing):
         t_tgt = idm.table(tgt)
         a_tgt = idm.accel(t_tgt, None, take_lane(frame.leader, tgt), idm.end_gap(tgt, t_tgt))
         accel = np.where(changing, np.minimum(a_cur, a_tgt), a_cur)
-        # abort a MOBIL lane change that became unsafe for the new follower (still mostly in
-        # the old lane), as drivers do when someone closes the gap
-        me = np.broadcast_to(np.arange(tr.n), tr.x.shape)
-        a_fn = idm.accel(t_tgt, take_lane(frame.follower, tgt), me)
-        abort = changing & tr.mobil & (a_fn < -1.5 * np.asarray(tr.b_safe))
+        # at its decision clock, a MOBIL driver aborts a lane change that became unsafe for
+        # the new follower, as drivers do when someone closes the gap
+        if np.any(changing & fire & tr.mobil):
+            me = np.broadcast_to(np.arange(tr.n), tr.x.shape)
+            a_fn = idm.accel(t_tgt, take_lane(frame.follower, tgt), me)
+            abort = changing & fire & tr.mobil & (a_fn < -1.5 * np.asarray(tr.b_safe))
 
     # Vehicles on an ending lane beside the lane they must merge into also follow that lane's
     # leader (they slot in behind a gap instead of racing the main-road traffic).
@@ -149,7 +151,6 @@ def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> d
             accel = np.where(merging, np.minimum(accel, a_yield), accel)
 
     # MOBIL (Kesting, Treiber & Helbing 2007) for vehicles whose decision timer ran out.
-    fire = tr.lc_timer <= 1e-9
     due = (fire & tr.mobil & tr.active & ~tr.crashed & ~changing
            & ((tr.speed > 1.0) | on_ending_lane))
     new_tgt = tgt
@@ -182,8 +183,10 @@ def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> d
             choose = ok & safe & (gain > np.asarray(tr.lc_threshold)) & (gain > best_gain)
             new_tgt = np.where(choose, cand, new_tgt)
             best_gain = np.where(choose, gain, best_gain)
-    new_tgt = np.where(abort, lane, new_tgt)
-    new_tgt = _resolve_conflicts(tr, frame, lane, new_tgt)
+    if abort is not None:
+        new_tgt = np.where(abort, lane, new_tgt)
+    if np.any(fire & tr.mobil):
+        new_tgt = _resolve_conflicts(tr, frame, lane, new_tgt)
     return {"accel": accel, "target_lane": new_tgt, "due": due, "fire": fire, "v_long": v_long}
 
 
