@@ -121,6 +121,8 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "reward_speed_range": (_check_range, "[low, high] with low < high (m/s)"),
     "normalize_reward": _bool(),
     "offroad_terminal": _bool(),
+    "ramp_vehicles_count": _num(0, 20, integer=True),  # Merge-v0 only
+    "merge_length": _num(40, 500),  # Merge-v0 only [m]
 }
 
 
