@@ -35,3 +35,19 @@ def test_random_and_idm_on_the_real_env(tmp_path):
     for r in rows.values():
         assert 0.0 <= r["metrics"]["driving_score"]["mean"] <= 1.0
         assert r["metrics"]["decision_latency_ms"]["mean"] >= 0.0
+
+
+def test_sb3_agent_on_the_real_env(tmp_path):
+    pytest.importorskip("epsilon_gym.agents.sb3_agent")
+    from stable_baselines3 import PPO
+
+    env = gym.make(ENV, config={"duration": 2})
+    model_path = tmp_path / "ppo.zip"
+    PPO("MlpPolicy", env, n_steps=8, batch_size=8, device="cpu").save(model_path)
+    agent = f"sb3:{model_path}"
+    summary = evaluate([agent], [(ENV, [0, 1], {"duration": 2})], tmp_path / "out", workers=1,
+                       progress=False, plots=False, reps=100)
+    (row,) = summary["results"]
+    assert row["agent"] == agent and row["episodes"] == 2
+    with pytest.raises(ValueError, match="no model file"):
+        evaluate(["sb3:/nonexistent/model.zip"], [(ENV, [0], {})], tmp_path / "bad")
