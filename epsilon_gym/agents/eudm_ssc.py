@@ -1,0 +1,138 @@
+"""The full EPSILON expert ``eudm+ssc``: EUDM decides, SSC plans, a tracker drives.
+
+Acts in the env's ``continuous`` action space (``{"action": {"type": "continuous"}}``). Each
+step: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
+``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
+trajectory if still valid, else a comfortable stop, else maximum braking); the tracker turns
+the trajectory into ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
+result, the fallback kind (None when SSC succeeded) and timings [ms].
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from ..planners.control.fallback import FallbackConfig, fallback_trajectory
+from ..planners.control.tracker import TrackerConfig, TrajectoryTracker
+from ..planners.ssc.planner import SscConfig, SscPlanner
+from ..traffic.frenet import to_cartesian
+from ..traffic.scene import Trajectory
+
+TRAJ_COLOR = np.array([230, 40, 200], dtype=np.uint8)
+CUBE_COLORS = np.array([[40, 200, 230], [60, 230, 90]], dtype=np.uint8)
+
+
+class EudmSscAgent:
+    """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
+    ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back."""
+
+    def __init__(self, eudm_config: Any = None, ssc_config: SscConfig | None = None,
+                 tracker_config: TrackerConfig | None = None,
+                 fallback_config: FallbackConfig | None = None, strict: bool = False) -> None:
+        self.eudm_config = eudm_config
+        self.ssc_config = ssc_config
+        self.tracker_config = tracker_config
+        self.fallback_config = fallback_config
+        self.strict = strict
+        self.env = None
+        self.eudm = None
+        self.ssc = SscPlanner(ssc_config)
+        self.tracker = TrajectoryTracker(tracker_config)
+        self.trajectory: Trajectory | None = None
+        self.last_info: dict = {}
+
+    def reset(self, env, seed: int | None = None) -> None:
+        from ..planners.eudm import EudmPlanner  # written in parallel; imported lazily
+
+        self.env = env
+        self.eudm = EudmPlanner(self.eudm_config)
+        self.ssc = SscPlanner(self.ssc_config)
+        dt = 1.0 / float(env.unwrapped.config.get("policy_frequency", 2))
+        cfg = self.tracker_config or TrackerConfig()
+        self.tracker = TrajectoryTracker(TrackerConfig(**{**cfg.__dict__, "dt": dt}))
+        self.trajectory = None
+        self.last_info = {}
+
+    def act(self, observation: Any, info: dict) -> np.ndarray:
+        if self.env is None:
+            raise RuntimeError("EudmSscAgent.act called before reset(env)")
+        t0 = time.perf_counter()
+        scene = self.env.unwrapped.perceive()
+        decision, error = None, None
+        try:
+            decision = self.eudm.plan(scene)
+        except Exception as exc:  # noqa: BLE001 - a behaviour-planner crash must not crash the run
+            if self.strict:
+                raise
+            error = f"{type(exc).__name__}: {exc}"
+            warnings.warn(f"EUDM failed, falling back: {error}", RuntimeWarning, stacklevel=2)
+        t1 = time.perf_counter()
+        result = self.ssc.plan(scene, decision) if decision is not None else None
+        t2 = time.perf_counter()
+        kind = None
+        if result is not None and result.ok:
+            traj = result.trajectory
+        else:
+            traj, kind = fallback_trajectory(scene, self.trajectory, scene.time, self.fallback_config)
+        self.trajectory = traj
+        action = self.tracker.control(scene.ego, traj, scene.time - float(traj.meta.get("t0", scene.time)))
+        t3 = time.perf_counter()
+        self.last_info = {
+            "decision": decision, "ssc": result, "fallback": kind, "eudm_error": error,
+            "ssc_failure": None if result is None or result.ok else
+            (result.failure.value if result.failure else None),
+            "trajectory": traj, "tracker": dict(self.tracker.last), "road": scene.road,
+            "timing_ms": {"eudm": 1e3 * (t1 - t0), "ssc": 1e3 * (t2 - t1),
+                          "control": 1e3 * (t3 - t2), "total": 1e3 * (t3 - t0)},
+        }
+        return action
+
+    # ---- rendering ------------------------------------------------------------------------
+    def render_overlay(self, frame: np.ndarray, env=None) -> np.ndarray:
+        """Draw the current trajectory (magenta) and SSC corridor cubes (cyan/green outlines,
+        each at its s-d extent) on an RGB frame from ``env.render()``. Uses the env viewer's
+        world-to-pixel mapping; returns the frame unchanged when there is no viewer."""
+        env = env if env is not None else self.env
+        viewer = getattr(getattr(env, "unwrapped", env), "viewer", None) if env is not None else None
+        surf = getattr(viewer, "sim_surface", None)
+        if surf is None or self.trajectory is None or frame is None:
+            return frame
+        out = np.array(frame, copy=True)
+        origin, scale = np.asarray(surf.origin, float), float(surf.scaling)
+
+        def draw(xs: np.ndarray, ys: np.ndarray, color: np.ndarray, thick: int) -> None:
+            px, py = (xs - origin[0]) * scale, (ys - origin[1]) * scale
+            n = np.maximum(np.ceil(np.hypot(np.diff(px), np.diff(py))).astype(int), 1)
+            if len(px) > 1:
+                seg = np.repeat(np.arange(len(n)), n)
+                f = np.concatenate([np.arange(k) / k for k in n])
+                px = px[seg] + f * np.diff(px)[seg]
+                py = py[seg] + f * np.diff(py)[seg]
+            h, w = out.shape[:2]
+            for dx in range(-(thick // 2), thick - thick // 2):
+                for dy in range(-(thick // 2), thick - thick // 2):
+                    c = np.round(px).astype(int) + dx
+                    r = np.round(py).astype(int) + dy
+                    ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+                    out[r[ok], c[ok]] = color
+
+        res = self.last_info.get("ssc")
+        if res is not None and res.ok and res.cubes:
+            road = self.last_info.get("road")
+            if road is not None:
+                lane = road.lanes[res.trajectory.meta["ref_lane"]]
+                u = np.linspace(0.0, 1.0, 20)
+                for k, c in enumerate(res.cubes):
+                    s = np.concatenate([c.s_lo + (c.s_hi - c.s_lo) * u, np.full(20, c.s_hi),
+                                        c.s_hi - (c.s_hi - c.s_lo) * u, np.full(20, c.s_lo)])
+                    d = np.concatenate([np.full(20, c.d_lo), c.d_lo + (c.d_hi - c.d_lo) * u,
+                                        np.full(20, c.d_hi), c.d_hi - (c.d_hi - c.d_lo) * u])
+                    x, y, _ = to_cartesian(lane, s, d)
+                    draw(x, y, CUBE_COLORS[k % 2], 1)
+        tr = self.trajectory
+        draw(np.asarray(tr.x, float), np.asarray(tr.y, float), TRAJ_COLOR, 2)
+        return out

@@ -1,0 +1,96 @@
+"""SSC latency benchmark over recorded (scene, decision) pairs, for ``epsilon-gym bench planner``.
+
+Each pair is planned ``repeats`` times by a fresh planner (cold: no warm start from another
+scene, no cached OSQP solver), so the numbers are an upper bound for closed-loop cycles, which
+warm-start from the previous one. Pin the process to one core (``taskset -c 0``) and set
+``OMP_NUM_THREADS=1`` for the one-core figure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...traffic.scene import Scene
+from ..decision import Decision
+from .planner import SscConfig, SscPlanner
+
+
+def _stats(values: list[float]) -> tuple[float, float]:
+    if not values:
+        return float("nan"), float("nan")
+    a = np.asarray(values, float)
+    return float(np.median(a)), float(np.percentile(a, 95))
+
+
+def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int = 5,
+              config: SscConfig | None = None) -> dict:
+    """{"ssc": {"median_ms", "p95_ms", "corridor_median_ms", "corridor_p95_ms", "qp_median_ms",
+    "qp_p95_ms", "grid_median_ms", "osqp_iterations_median", "osqp_iterations_p95",
+    "failure_rate", "failures", "cycles"}}: cycle = grid + corridor + QP + conversion [ms];
+    failure rate over the pairs (first repeat), ``failures`` counts them by type."""
+    total, grid, corridor, qp, iters = [], [], [], [], []
+    failures: dict[str, int] = {}
+    for scene, decision in scenes_and_decisions:
+        for r in range(max(1, repeats)):
+            planner = SscPlanner(config)
+            res = planner.plan(scene, decision)
+            t = res.timing_ms
+            total.append(t["total"])
+            grid.append(t["grid"])
+            corridor.append(t["corridor"])
+            if res.ok or (res.failure is not None and res.failure.value == "qp_failed"):
+                qp.append(t["qp"])
+                iters.append(res.iterations)
+            if r == 0 and not res.ok:
+                key = res.failure.value if res.failure is not None else "unknown"
+                failures[key] = failures.get(key, 0) + 1
+    n = max(len(scenes_and_decisions), 1)
+    med, p95 = _stats(total)
+    c_med, c_p95 = _stats(corridor)
+    q_med, q_p95 = _stats(qp)
+    g_med, _ = _stats(grid)
+    i_med, i_p95 = _stats(iters)
+    return {"ssc": {"median_ms": med, "p95_ms": p95, "corridor_median_ms": c_med,
+                    "corridor_p95_ms": c_p95, "qp_median_ms": q_med, "qp_p95_ms": q_p95,
+                    "grid_median_ms": g_med, "osqp_iterations_median": i_med,
+                    "osqp_iterations_p95": i_p95,
+                    "failure_rate": float(sum(failures.values()) / n), "failures": failures,
+                    "cycles": len(total)}}
+
+
+def bench_eudm_ssc(scenes: list[Scene], repeats: int = 3, eudm_config=None,
+                   config: SscConfig | None = None) -> dict:
+    """{"eudm+ssc": {"median_ms", "p95_ms", "eudm_median_ms", "ssc_median_ms", "failure_rate"}}:
+    the full expert cycle (EUDM decision + SSC plan) per scene; needs ``planners.eudm``."""
+    import time
+
+    from ..eudm import EudmPlanner
+
+    total, eudm_t, ssc_t = [], [], []
+    failed = 0
+    for scene in scenes:
+        for r in range(max(1, repeats)):
+            eudm, ssc = EudmPlanner(eudm_config), SscPlanner(config)
+            t0 = time.perf_counter()
+            decision = eudm.plan(scene)
+            t1 = time.perf_counter()
+            res = ssc.plan(scene, decision)
+            t2 = time.perf_counter()
+            total.append(1e3 * (t2 - t0))
+            eudm_t.append(1e3 * (t1 - t0))
+            ssc_t.append(1e3 * (t2 - t1))
+            failed += int(r == 0 and not res.ok)
+    med, p95 = _stats(total)
+    return {"eudm+ssc": {"median_ms": med, "p95_ms": p95, "eudm_median_ms": _stats(eudm_t)[0],
+                         "ssc_median_ms": _stats(ssc_t)[0],
+                         "failure_rate": float(failed / max(len(scenes), 1))}}
+
+
+if __name__ == "__main__":  # python -m epsilon_gym.planners.ssc.bench [n_scenes]
+    import json
+    import sys
+
+    from .testing import random_scenes
+
+    pairs = random_scenes(int(sys.argv[1]) if len(sys.argv) > 1 else 100, seed=0)
+    print(json.dumps(bench_ssc(pairs, repeats=3), indent=2))

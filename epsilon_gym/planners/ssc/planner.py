@@ -1,0 +1,269 @@
+"""``SscPlanner``: grid -> corridor -> Bézier QP -> world trajectory, one call per cycle.
+
+Frame: Frenet of the decision's target lane (EUDM's reference lane), s local to the ego's start
+inside the QP. Start state: the measured ego state (position, s-dot, d-dot, s-ddot from the
+applied acceleration) with d-ddot taken from the previous plan at this time (the ego state
+carries no lateral acceleration); replanning from the measured state keeps the loop closed
+with a real tracker (EPSILON replans from the previous trajectory, which assumes perfect
+tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on a scene.
+
+OSQP (1.1.3, measured on the repository's synthetic scenes, see ``bench.py``): with the scaled
+control points, rho = 0.1 fixed (no adaptive rho updates), sigma = 1e-6, alpha = 1.6,
+eps 1e-4 and polishing, solves converge in a few hundred iterations; the default
+duality-gap check is kept. The per-count solver is re-used across cycles (``update``) and
+warm-started from the previous trajectory refitted onto the new pieces.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from ...traffic.frenet import heading_to_frenet, lane_curvature, to_frenet
+from ...traffic.scene import Scene, Trajectory
+from ..decision import Decision
+from .bezier import bernstein_basis
+from .corridor import CorridorConfig, Cube, build_corridor
+from .frenet_traj import frenet_to_world
+from .grid import GridConfig, SdtGrid, build_grid
+from .qp import NC, BezierQp, Pieces, QpConfig, evaluate
+
+
+class SscFailure(str, Enum):
+    """Why SSC produced no trajectory."""
+
+    BAD_INPUT = "bad_input"
+    INFEASIBLE_CORRIDOR = "infeasible_corridor"
+    QP_FAILED = "qp_failed"
+    INVALID_TRAJECTORY = "invalid_trajectory"
+
+
+@dataclass(frozen=True)
+class SscConfig:
+    """Grid, corridor and QP settings; output sampling ``sample_dt`` [s]; ``max_horizon`` [s]
+    caps the seed horizon; ``warm_start`` re-uses the previous cycle's solution."""
+
+    grid: GridConfig = field(default_factory=GridConfig)
+    corridor: CorridorConfig = field(default_factory=CorridorConfig)
+    qp: QpConfig = field(default_factory=QpConfig)
+    sample_dt: float = 0.05
+    max_horizon: float = 5.0
+    warm_start: bool = True
+
+
+@dataclass
+class SscResult:
+    """``ok`` and the world ``trajectory`` (t relative to the scene time), else a typed
+    ``failure`` with a ``message``; the corridor ``cubes``, OSQP ``status``/``iterations``,
+    ``timing_ms`` (grid, corridor, qp, total), whether the corridor was ``truncated``."""
+
+    ok: bool
+    trajectory: Trajectory | None
+    failure: SscFailure | None
+    cubes: list[Cube]
+    status: str
+    iterations: int
+    timing_ms: dict[str, float]
+    message: str = ""
+    truncated: bool = False
+    grid: SdtGrid | None = field(default=None, repr=False)
+
+
+def _relative_times(t: np.ndarray, now: float, dt: float) -> np.ndarray:
+    """Decision sample times as seconds from the scene time (accepts absolute or relative)."""
+    if now > 0 and t.size and np.all(t >= now - 1e-6) and t[0] - now <= dt + 1e-6:
+        return t - now
+    return t
+
+
+class SscPlanner:
+    """Spatio-temporal semantic corridor motion planner (Ding et al., RA-L 2019)."""
+
+    def __init__(self, config: SscConfig | None = None) -> None:
+        self.config = config or SscConfig()
+        self.qp = BezierQp(self.config.qp)
+        self._prev: dict | None = None
+
+    def reset(self) -> None:
+        """Forget the previous cycle (warm start, lateral acceleration) and cached solvers."""
+        self._prev = None
+        self.qp.reset()
+
+    def _fail(self, failure: SscFailure, msg: str, timing: dict, t_start: float, **kw) -> SscResult:
+        timing["total"] = 1e3 * (time.perf_counter() - t_start)
+        return SscResult(False, None, failure, kw.pop("cubes", []), kw.pop("status", ""),
+                         kw.pop("iterations", 0), timing, msg, **kw)
+
+    def plan(self, scene: Scene, decision: Decision) -> SscResult:
+        """Plan the ego's trajectory for ``decision`` in ``scene`` (see the module docstring)."""
+        t_start = time.perf_counter()
+        cfg = self.config
+        timing = {"grid": 0.0, "corridor": 0.0, "qp": 0.0}
+        try:
+            prep = self._prepare(scene, decision)
+        except (KeyError, ValueError, TypeError, IndexError) as exc:
+            return self._fail(SscFailure.BAD_INPUT, f"bad decision: {exc}", timing, t_start)
+        if isinstance(prep, str):
+            return self._fail(SscFailure.BAD_INPUT, prep, timing, t_start)
+        ref_id, ref, start, seeds, seed_sd, t_agents = prep
+        n_layers = len(seeds) - 1
+
+        t0 = time.perf_counter()
+        grid = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
+                          float(np.max(seeds[:, 0])), n_layers, cfg.grid)
+        t1 = time.perf_counter()
+        timing["grid"] = 1e3 * (t1 - t0)
+        limits = _speed_limits(grid, scene, seeds)
+        cor = build_corridor(grid, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+        t2 = time.perf_counter()
+        timing["corridor"] = 1e3 * (t2 - t1)
+        if cor.failure is not None:
+            return self._fail(SscFailure.INFEASIBLE_CORRIDOR, cor.failure, timing, t_start, grid=grid)
+        cubes = cor.cubes
+
+        pcs, qstart = self._pieces(cubes, start)
+        k_ref = np.arange(1, cubes[-1].seeds[1] + 1)
+        ref_t = k_ref * cfg.grid.t_res
+        ref_w = np.ones(len(k_ref))
+        ref_w[-1] = cfg.qp.w_end
+        warm = self._warm_start(scene, ref_id, start[0], pcs) if cfg.warm_start else None
+        qres = self.qp.solve(pcs, qstart, ref_t, seeds[k_ref, 0] - start[0], seeds[k_ref, 1],
+                             ref_w, warm)
+        t3 = time.perf_counter()
+        timing["qp"] = 1e3 * (t3 - t2)
+        timing["osqp_solve"] = qres.solve_ms
+        if not qres.ok:
+            return self._fail(SscFailure.QP_FAILED,
+                              f"OSQP {qres.status} after {qres.iterations} it, violation {qres.max_violation:.3g}",
+                              timing, t_start, cubes=cubes, status=qres.status,
+                              iterations=qres.iterations, grid=grid, truncated=cor.truncated)
+
+        t_end = pcs.t_lo[-1] + pcs.T[-1]
+        t_out = np.append(np.arange(0.0, t_end - 1e-9, cfg.sample_dt), t_end)
+        ev = evaluate(qres.x, pcs.t_lo, pcs.T, t_out, 3)
+        s_abs = ev[0, 0] + start[0]
+        dpsi0 = float(heading_to_frenet(ref, start[0], scene.ego.heading))
+        world = frenet_to_world(ref, s_abs, ev[1, 0], ev[2, 0], ev[0, 1], ev[1, 1], ev[2, 1], dpsi0)
+        if world is None:
+            return self._fail(SscFailure.INVALID_TRAJECTORY, "Frenet singularity (1 - kappa d <= 0)",
+                              timing, t_start, cubes=cubes, status=qres.status,
+                              iterations=qres.iterations, grid=grid, truncated=cor.truncated)
+        frenet = {"t": t_out, "s": s_abs, "s_dot": ev[1, 0], "s_ddot": ev[2, 0], "s_jerk": ev[3, 0],
+                  "d": ev[0, 1], "d_dot": ev[1, 1], "d_ddot": ev[2, 1], "d_jerk": ev[3, 1]}
+        traj = Trajectory(t=t_out, **world, meta={
+            "planner": "ssc", "t0": scene.time, "ref_lane": ref_id, "frenet": frenet,
+            "cubes": cubes, "status": qres.status, "iterations": qres.iterations,
+            "control_points": qres.x, "t_lo": pcs.t_lo, "T": pcs.T, "s_offset": start[0]})
+        self._prev = {"t0": scene.time, "ref": ref_id, "x": qres.x, "t_lo": pcs.t_lo, "T": pcs.T,
+                      "s_offset": start[0]}
+        timing["total"] = 1e3 * (time.perf_counter() - t_start)
+        return SscResult(True, traj, None, cubes, qres.status, qres.iterations, timing,
+                         truncated=cor.truncated, grid=grid)
+
+    # ---- steps ---------------------------------------------------------------------------
+    def _prepare(self, scene: Scene, decision: Decision):
+        """Reference lane, start state (s, s', s'', d, d', d''), seeds (K+1, 2) on the t_res grid,
+        seed s-dots (K+1,) and the agents' relative sample times; or an error string."""
+        cfg = self.config
+        road = scene.road
+        ref_id = int(decision.target_lane)
+        if not 0 <= ref_id < len(road):
+            return f"target lane {ref_id} not in the road ({len(road)} lanes)"
+        ref = road.lanes[ref_id]
+        es = decision.ego_states
+        t = np.asarray(es["t"], dtype=float).reshape(-1)
+        x = np.asarray(es["x"], dtype=float).reshape(-1)
+        y = np.asarray(es["y"], dtype=float).reshape(-1)
+        v = np.asarray(es.get("speed", np.zeros_like(t)), dtype=float).reshape(-1)
+        h = np.asarray(es.get("heading", np.zeros_like(t)), dtype=float).reshape(-1)
+        if not (len(t) == len(x) == len(y) == len(v) == len(h)) or len(t) < 2:
+            return "ego_states need >= 2 samples of equal-length t, x, y, speed, heading"
+        if not np.all(np.isfinite(np.concatenate([t, x, y, v, h]))):
+            return "ego_states contain non-finite values"
+        dt = cfg.grid.t_res
+        t_rel = _relative_times(t, scene.time, decision.dt)
+        if np.any(np.diff(t_rel) <= 0):
+            return "ego_states times are not increasing"
+        keep = t_rel > 1e-6
+        n_seed = int(np.floor(min(t_rel[-1], cfg.max_horizon) / dt + 1e-6))
+        if n_seed < 2 or keep.sum() < 1:
+            return f"decision horizon {t_rel[-1]:.2f} s is too short"
+        ego = scene.ego
+        s0, d0 = (float(a) for a in to_frenet(ref, ego.x, ego.y))
+        dpsi0 = float(heading_to_frenet(ref, s0, ego.heading))
+        q0 = 1.0 - float(lane_curvature(ref, s0)) * d0
+        sd0 = max(ego.speed * np.cos(dpsi0) / q0, 0.0)
+        dd0 = ego.speed * np.sin(dpsi0)
+        sdd0 = ego.accel * np.cos(dpsi0)
+        ddd0 = ego.accel * np.sin(dpsi0) + self._prev_lateral_accel(scene, ref_id)
+        ss, ds = to_frenet(ref, x, y)
+        dpsi = heading_to_frenet(ref, ss, h)
+        sds = v * np.cos(dpsi) / np.maximum(1.0 - lane_curvature(ref, ss) * ds, 1e-3)
+        tk = dt * np.arange(1, n_seed + 1)
+        tt = np.concatenate([[0.0], t_rel[keep]])
+        seeds = np.empty((n_seed + 1, 2))
+        seeds[0] = s0, d0
+        seeds[1:, 0] = np.interp(tk, tt, np.concatenate([[s0], ss[keep]]))
+        seeds[1:, 1] = np.interp(tk, tt, np.concatenate([[d0], ds[keep]]))
+        seed_sd = np.concatenate([[sd0], np.interp(tk, tt, np.concatenate([[sd0], sds[keep]]))])
+        start = np.array([s0, sd0, sdd0, d0, dd0, ddd0])
+        return ref_id, ref, start, seeds, seed_sd, t_rel
+
+    def _prev_lateral_accel(self, scene: Scene, ref_id: int) -> float:
+        p = self._prev
+        if p is None:
+            return 0.0
+        tau = scene.time - p["t0"]
+        t_end = p["t_lo"][-1] + p["T"][-1]
+        if not 0.0 <= tau <= t_end:
+            return 0.0
+        return float(evaluate(p["x"], p["t_lo"], p["T"], np.array([tau]), 2)[2, 1, 0])
+
+    def _pieces(self, cubes: list[Cube], start: np.ndarray) -> tuple[Pieces, np.ndarray]:
+        """QP pieces (local s) and a start state clipped into what the first piece allows."""
+        qc = self.config.qp
+        s0 = start[0]
+        pcs = Pieces(
+            t_lo=np.array([c.t_lo for c in cubes]), T=np.array([c.t_hi - c.t_lo for c in cubes]),
+            s_lo=np.array([c.s_lo for c in cubes]) - s0, s_hi=np.array([c.s_hi for c in cubes]) - s0,
+            d_lo=np.array([c.d_lo for c in cubes]), d_hi=np.array([c.d_hi for c in cubes]),
+            v_max=np.array([c.v_max for c in cubes]), d_dot_max=np.array([c.d_dot_max for c in cubes]))
+        q = start.copy()
+        q[0] = 0.0
+        T0 = pcs.T[0]
+        q[1] = min(max(q[1], 0.0), pcs.v_max[0])
+        # second velocity control point v0 + a0 T/4 must stay in [0, v_max]
+        q[2] = float(np.clip(q[2], max(qc.a_min, -4.0 * q[1] / T0), min(qc.a_max, 4.0 * (pcs.v_max[0] - q[1]) / T0)))
+        pcs.d_dot_max[0] = max(pcs.d_dot_max[0], abs(q[4]) + 0.05)
+        q[5] = float(np.clip(q[5], -qc.d_acc_max, qc.d_acc_max))
+        return pcs, q
+
+    def _warm_start(self, scene: Scene, ref_id: int, s_offset: float, pcs: Pieces) -> np.ndarray | None:
+        """The previous trajectory refitted onto the new pieces (scaled control points), if it
+        was planned on the same reference lane; positions past its end extrapolate linearly."""
+        p = self._prev
+        if p is None or p["ref"] != ref_id:
+            return None
+        u = np.linspace(0.0, 1.0, NC)
+        tau = (pcs.t_lo[:, None] + u[None] * pcs.T[:, None]).reshape(-1) + scene.time - p["t0"]
+        t_end = p["t_lo"][-1] + p["T"][-1]
+        ev = evaluate(p["x"], p["t_lo"], p["T"], np.minimum(tau, t_end), 1)
+        extra = np.maximum(tau - t_end, 0.0)
+        pos = ev[0] + ev[1] * extra  # (2, M)
+        pos[0] += p["s_offset"] - s_offset
+        binv = np.linalg.inv(bernstein_basis(NC - 1, u))
+        ctrl = np.einsum("jm,anm->naj", binv, pos.reshape(2, pcs.n, NC))
+        return ctrl / pcs.T[:, None, None]
+
+
+def _speed_limits(grid: SdtGrid, scene: Scene, seeds: np.ndarray) -> np.ndarray:
+    """Speed limit [m/s] at each seed: the lowest limit of the lanes whose band holds it, else
+    the scene's limit."""
+    i = np.clip(grid.s_cell(seeds[:, 0]), 0, grid.occ.shape[1] - 1)
+    inside = grid.lane_valid[:, i] & (np.abs(seeds[None, :, 1] - grid.lane_offset[:, i])
+                                      <= 0.5 * grid.lane_width[:, None])
+    lim = np.where(inside, scene.road.speed_limits[:, None], np.inf).min(axis=0)
+    return np.where(np.isfinite(lim), lim, scene.speed_limit)

@@ -1,0 +1,194 @@
+"""SSC: grid, corridor, QP and Frenet -> Cartesian on hand-made scenes (no env, no EUDM)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from epsilon_gym.planners.control.fallback import fallback_trajectory
+from epsilon_gym.planners.ssc import SscConfig, SscFailure, SscPlanner
+from epsilon_gym.planners.ssc.bench import bench_ssc
+from epsilon_gym.planners.ssc.grid import _interp_rows
+from epsilon_gym.planners.ssc.qp import QpConfig, evaluate
+from epsilon_gym.planners.ssc.testing import make_decision, make_scene, random_scenes
+from epsilon_gym.traffic.collision import boxes_overlap
+from epsilon_gym.traffic.frenet import lane_heading, to_cartesian, to_frenet
+from epsilon_gym.traffic.road import Lane, RoadGeometry
+
+TRAFFIC = [(1, 150.0, 20.0), (0, 40.0, 24.0), (0, 190.0, 25.0), (2, 135.0, 23.0), (2, 50.0, 25.0)]
+
+
+def _plans():
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=24.0, agents=TRAFFIC)
+    return [(scene, make_decision(scene, target_lane=t)) for t in (None, 0, 2)]
+
+
+@pytest.fixture(scope="module")
+def plans():
+    out = []
+    for scene, dec in _plans():
+        res = SscPlanner().plan(scene, dec)
+        assert res.ok, (res.failure, res.message)
+        out.append((scene, dec, res))
+    return out
+
+
+def test_results_report_status_and_timing(plans):
+    for _, _, res in plans:
+        assert res.failure is None and res.status == "solved" and res.iterations > 0
+        assert set(res.timing_ms) >= {"grid", "corridor", "qp", "total"}
+        assert len(res.cubes) >= 3 and res.trajectory.t[-1] >= 3.0
+
+
+def test_every_cube_is_free_in_the_grid(plans):
+    for _, _, res in plans:
+        occ = res.grid.occ
+        assert occ.any()  # the agents and the road edges are rendered
+        for c in res.cubes:
+            i0, i1, j0, j1, k0, k1 = c.cells
+            assert k1 > k0 and not occ[k0:k1, i0:i1 + 1, j0:j1 + 1].any()
+        for a, b in zip(res.cubes[:-1], res.cubes[1:]):
+            assert a.t_hi == pytest.approx(b.t_lo)  # touching in time
+
+
+def test_cubes_keep_the_whole_footprint_clear(plans):
+    """Independent of the grid: the ego box anywhere in a cube (heading along the lane) never
+    overlaps an agent box at any time of the cube."""
+    for scene, dec, res in plans:
+        ref = scene.road.lanes[dec.target_lane]
+        ag = dec.agent_states
+        t_ag = np.concatenate([[0.0], np.asarray(dec.ego_states["t"]) - scene.time])
+        for c in res.cubes:
+            t = np.linspace(c.t_lo, c.t_hi, 9)
+            ss, dd = np.meshgrid(np.linspace(c.s_lo, c.s_hi, 7), np.linspace(c.d_lo, c.d_hi, 7))
+            ex, ey, eh = to_cartesian(ref, ss.ravel(), dd.ravel())
+            xs = _interp_rows(t_ag, np.vstack([scene.x, ag["x"]]), t)
+            ys = _interp_rows(t_ag, np.vstack([scene.y, ag["y"]]), t)
+            hs = _interp_rows(t_ag, np.vstack([scene.heading, ag["heading"]]), t)
+            hit = boxes_overlap(ex[None, :, None], ey[None, :, None], eh[None, :, None], 5.0, 2.0,
+                                xs[:, None], ys[:, None], hs[:, None], ag["length"], ag["width"])
+            assert not hit.any()
+
+
+def test_trajectory_inside_cubes_within_bounds_and_c2(plans):
+    q = QpConfig()
+    tol = 1e-3
+    for _, _, res in plans:
+        meta = res.trajectory.meta
+        x, t_lo, T, s_off = meta["control_points"], meta["t_lo"], meta["T"], meta["s_offset"]
+        for n, c in enumerate(res.cubes):
+            t = np.linspace(t_lo[n], t_lo[n] + T[n], 101)[1:-1]
+            ev = evaluate(x, t_lo, T, t, 2)
+            s, d = ev[0, 0] + s_off, ev[0, 1]
+            assert np.all((s >= c.s_lo - tol) & (s <= c.s_hi + tol))
+            assert np.all((d >= c.d_lo - tol) & (d <= c.d_hi + tol))
+            assert np.all((ev[1, 0] >= -tol) & (ev[1, 0] <= c.v_max + tol))
+            assert np.all(np.abs(ev[1, 1]) <= c.d_dot_max + tol)
+            assert np.all((ev[2, 0] >= q.a_min - tol) & (ev[2, 0] <= q.a_max + tol))
+            assert np.all(np.abs(ev[2, 1]) <= q.d_acc_max + tol)
+        for n in range(len(T) - 1):  # C2 at the joints: left and right limits agree
+            tj = t_lo[n + 1]
+            left = evaluate(x[n:n + 1], t_lo[n:n + 1], T[n:n + 1], np.array([tj]), 2)
+            right = evaluate(x[n + 1:n + 2], t_lo[n + 1:n + 2], T[n + 1:n + 2], np.array([tj]), 2)
+            assert np.allclose(left, right, atol=1e-3)
+
+
+def test_lane_change_reaches_target_lane(plans):
+    for scene, dec, res in plans[1:]:
+        fr = res.trajectory.meta["frenet"]
+        assert abs(fr["d"][0]) == pytest.approx(4.0, abs=1e-6)
+        assert abs(fr["d"][-1]) < 0.3
+        lane_y = scene.road.lanes[dec.target_lane].points[0, 1]
+        assert abs(res.trajectory.y[-1] - lane_y) < 0.3
+
+
+def test_warm_start_reuses_the_solver():
+    scene, dec = _plans()[1]
+    planner = SscPlanner()
+    first = planner.plan(scene, dec)
+    later = scene.__class__(**{**scene.__dict__, "time": scene.time})
+    second = planner.plan(later, dec)
+    assert first.ok and second.ok
+    assert second.iterations <= first.iterations
+
+
+def test_infeasible_scene_gives_typed_failure_and_fallback():
+    # a stopped car 9 m ahead of the ego at 20 m/s: the seed drives into it
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 109.0, 0.0)])
+    dec = make_decision(scene, accel=0.0)
+    res = SscPlanner().plan(scene, dec)
+    assert not res.ok and res.failure is SscFailure.INFEASIBLE_CORRIDOR and res.trajectory is None
+    traj, kind = fallback_trajectory(scene, None, scene.time)
+    assert kind == "max_brake" and traj.accel[0] == pytest.approx(-5.0)
+    # an agent on top of the ego: the start itself is blocked
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 101.0, 20.0)])
+    res = SscPlanner().plan(scene, make_decision(scene))
+    assert res.failure is SscFailure.INFEASIBLE_CORRIDOR
+
+
+def test_bad_input_and_qp_failure_are_typed():
+    scene, dec = _plans()[0]
+    bad = dataclasses.replace(dec, target_lane=7)
+    assert SscPlanner().plan(scene, bad).failure is SscFailure.BAD_INPUT
+    es = dict(dec.ego_states)
+    es["x"] = es["x"].copy()
+    es["x"][3] = np.nan
+    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=es)).failure is SscFailure.BAD_INPUT
+    short = {k: v[:1] for k, v in dec.ego_states.items()}
+    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=short)).failure is SscFailure.BAD_INPUT
+    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_violation=1e-9))
+    res = SscPlanner(starved).plan(scene, make_decision(scene, target_lane=0))
+    assert res.failure is SscFailure.QP_FAILED and res.status and res.cubes
+
+
+def _sine_road() -> RoadGeometry:
+    """highway-env's merge ramp SineLane (amplitude 3.25 m, 80 m), sampled every 0.5 m."""
+    from highway_env.road.lane import SineLane, StraightLane
+
+    amp, length = 3.25, 80.0
+    base = StraightLane([0.0, 14.5], [length, 14.5])
+    sine = SineLane(base.position(0, -amp), base.position(length, -amp), amp,
+                    2 * np.pi / (2 * length), np.pi / 2)
+    pts = np.array([sine.position(s, 0.0) for s in np.arange(0.0, length + 1e-9, 0.5)])
+    pts = np.vstack([[pts[0, 0] - 100.0, pts[0, 1]], pts, [pts[-1, 0] + 200.0, pts[-1, 1]]])
+    return RoadGeometry((Lane(points=pts),)), pts
+
+
+def test_frenet_round_trip_on_the_merge_ramp():
+    road, pts = _sine_road()
+    lane = road.lanes[0]
+    assert np.ptp(pts[:, 1]) == pytest.approx(6.5, abs=0.01)
+    rng = np.random.default_rng(0)
+    s = rng.uniform(105.0, 175.0, 200)
+    d = rng.uniform(-1.8, 1.8, 200)
+    x, y, _ = to_cartesian(lane, s, d)
+    s2, d2 = to_frenet(lane, x, y)
+    assert np.allclose(s2, s, atol=0.02) and np.allclose(d2, d, atol=0.02)
+
+
+def test_frenet_to_cartesian_kinematics_on_the_merge_ramp():
+    road, _ = _sine_road()
+    lane = road.lanes[0]
+    scene = make_scene(road, ego_lane=0, ego_s=95.0, ego_speed=15.0, ego_d=0.5, speed_limit=30.0)
+    res = SscPlanner().plan(scene, make_decision(scene, accel=1.0))
+    assert res.ok, res.message
+    tr = res.trajectory
+    fr = tr.meta["frenet"]
+    assert fr["s"][-1] > 160.0  # the whole ramp is crossed
+    t = tr.t
+    vx, vy = np.gradient(tr.x, t), np.gradient(tr.y, t)
+    inner = slice(2, -2)
+    assert np.allclose(tr.speed[inner], np.hypot(vx, vy)[inner], rtol=0.02)
+    assert np.allclose(tr.heading[inner], np.arctan2(vy, vx)[inner], atol=0.02)
+    assert np.allclose(tr.accel[inner], np.gradient(tr.speed, t)[inner], atol=0.1)
+    # the y-down frame: world heading follows the lane's, the offset keeps its sign
+    assert np.all(np.abs(tr.heading - lane_heading(lane, fr["s"])) < 0.2)
+    yaw_rate = np.gradient(np.unwrap(tr.heading), t)
+    assert np.allclose(-yaw_rate[inner] / tr.speed[inner], tr.curvature[inner], atol=0.01)
+
+
+def test_bench_reports_the_keys():
+    out = bench_ssc(random_scenes(4, seed=3), repeats=1)["ssc"]
+    for key in ("median_ms", "p95_ms", "corridor_median_ms", "qp_median_ms",
+                "osqp_iterations_median", "failure_rate"):
+        assert np.isfinite(out[key])
