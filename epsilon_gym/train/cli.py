@@ -1,0 +1,120 @@
+"""``epsilon-gym train {bc,dagger,ppo,dqn,sac}``: train an agent; write its resolved config
+(``OUT/config.yml``) and final model (``OUT/model.zip``, an ``sb3:`` agent).
+
+Examples::
+
+    epsilon-gym train bc --env epsilon_gym/Highway-v0 --dataset runs/demos --out runs/bc
+    epsilon-gym train dagger --dataset runs/demos --out runs/dagger --expert eudm
+    epsilon-gym train ppo --env epsilon_gym/Highway-v0 --out runs/ppo --timesteps 100000
+    epsilon-gym train ppo --out runs/ppo --resume                # continue from the last checkpoint
+    epsilon-gym train ppo --out runs/bc_ppo --init-from runs/bc/model.zip
+    epsilon-gym train sac --out runs/sac                          # continuous actions
+    epsilon-gym train ppo --out runs/ppo_c --env-config '{"action": {"type": "continuous"}}'
+    epsilon-gym evaluate --agent sb3:runs/bc/model.zip --suite dev
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``train`` options to ``parser``."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1]
+    parser.add_argument("algo", choices=("bc", "dagger", "ppo", "dqn", "sac"))
+    parser.add_argument("--env", default="epsilon_gym/Highway-v0", metavar="ID")
+    parser.add_argument("--config", metavar="FILE",
+                        help="YAML overrides of hyperparams/<algo>.yml (a flat mapping)")
+    parser.add_argument("--env-config", metavar="JSON",
+                        help="env config overrides (merged into the config's env_config)")
+    parser.add_argument("--out", required=True, metavar="DIR")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=int, metavar="N", help="ppo/dqn/sac: total env steps")
+    parser.add_argument("--dataset", metavar="DIR",
+                        help="bc/dagger: Minari dataset (a root from `collect --out`, or a dataset folder)")
+    parser.add_argument("--expert", metavar="NAME", help="dagger: expert agent (default from config: eudm)")
+    parser.add_argument("--init-from", metavar="ZIP", help="ppo: start from this BC/PPO policy")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted run in --out (RL: newest checkpoint; dagger: last round)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    from .collect_cli import parse_json_config
+
+    over: dict = {}
+    if args.timesteps is not None:
+        if args.algo in ("bc", "dagger"):
+            raise ValueError(f"--timesteps does not apply to {args.algo} (set epochs/rounds in --config)")
+        if args.timesteps < 1:
+            raise ValueError("--timesteps must be >= 1")
+        over["n_timesteps"] = args.timesteps
+    if args.env_config:
+        over["env_config"] = parse_json_config(args.env_config)
+    if args.expert:
+        if args.algo != "dagger":
+            raise ValueError("--expert applies to dagger only")
+        over["expert"] = args.expert
+    if args.init_from and args.algo != "ppo":
+        raise ValueError("--init-from applies to ppo only")
+    if args.dataset and args.algo not in ("bc", "dagger"):
+        raise ValueError(f"--dataset does not apply to {args.algo}")
+    return over
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``epsilon-gym train``; 0 on success."""
+    from .config import load_user_config, resolve
+
+    cfg = resolve(args.algo, args.env, load_user_config(args.config), _overrides(args))
+    try:
+        if args.algo == "bc":
+            from .bc import run_bc
+
+            if not args.dataset:
+                raise ValueError("train bc needs --dataset DIR (from `epsilon-gym collect`)")
+            metrics = run_bc(args.env, cfg, args.dataset, args.out, args.seed, not args.no_progress)
+        elif args.algo == "dagger":
+            metrics = _dagger(args, cfg)
+            metrics = {k: v for k, v in metrics.items() if k != "history"}
+        else:
+            from .rl import run_rl
+
+            metrics = run_rl(args.algo, args.env, cfg, args.out, seed=args.seed, resume=args.resume,
+                             init_from=args.init_from, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: rerun with --resume to continue from what {args.out} holds",
+              file=sys.stderr)
+        return 130
+    print(json.dumps(metrics, indent=2))
+    print(f"model: {args.out}/model.zip  (evaluate: epsilon-gym evaluate --agent sb3:{args.out}/model.zip "
+          f"--env {args.env} --seeds 1000-1049)")
+    return 0
+
+
+def _dagger(args: argparse.Namespace, cfg: dict) -> dict:
+    from .common import write_yaml
+    from .dagger import run_dagger
+
+    demos, summary = None, None
+    if args.dataset:
+        from .bc import prepare_dataset
+
+        demos, env_config, obs_space, act_space, summary = prepare_dataset(
+            args.dataset, args.env, cfg.get("env_config"))
+    else:
+        from .common import env_spaces
+
+        if int(cfg.get("initial_episodes", 0)) > 0:
+            raise ValueError("dagger with initial_episodes > 0 needs --dataset DIR "
+                             "(or set initial_episodes: 0 in --config)")
+        env_config = dict(cfg.get("env_config") or {})
+        obs_space, act_space = env_spaces(args.env, env_config)
+    cfg = {**cfg, "env_config": env_config}
+    write_yaml(f"{args.out}/config.yml", {"algo": "dagger", "env_id": args.env, "seed": args.seed,
+                                          "dataset": args.dataset, "dataset_summary": summary, **cfg})
+    return run_dagger(args.env, cfg, args.out, demos, obs_space, act_space, seed=args.seed,
+                      resume=args.resume, progress=not args.no_progress)

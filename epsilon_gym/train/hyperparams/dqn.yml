@@ -1,0 +1,33 @@
+# DQN hyperparameters (semantic or meta actions), rl-zoo3 style (see ppo.yml for the keys).
+default:
+  policy: MlpPolicy
+  n_timesteps: 100000
+  n_envs: 2
+  vec_env: subproc
+  checkpoint_freq: 10000
+  env_config: {}
+  learning_rate: 5.0e-4
+  buffer_size: 50000
+  learning_starts: 1000
+  batch_size: 64
+  gamma: 0.9
+  train_freq: 1
+  gradient_steps: 1
+  target_update_interval: 500
+  exploration_fraction: 0.3
+  exploration_final_eps: 0.05
+  policy_kwargs:
+    net_arch: [256, 256]
+
+epsilon_gym/Highway-v0:
+  n_timesteps: 150000
+
+epsilon_gym/CutIn-v0:
+  n_timesteps: 150000
+
+epsilon_gym/Merge-v0:
+  n_timesteps: 150000
+  gamma: 0.95
+
+epsilon_gym/StopAndGo-v0:
+  n_timesteps: 150000

@@ -1,0 +1,33 @@
+# SAC hyperparameters (continuous actions), rl-zoo3 style (see ppo.yml for the keys).
+default:
+  policy: MlpPolicy
+  n_timesteps: 100000
+  n_envs: 2
+  vec_env: subproc
+  checkpoint_freq: 10000
+  env_config:
+    action: {type: continuous}
+  learning_rate: 3.0e-4
+  buffer_size: 100000
+  learning_starts: 2000
+  batch_size: 256
+  gamma: 0.9
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [256, 256]
+
+epsilon_gym/Highway-v0:
+  n_timesteps: 150000
+
+epsilon_gym/CutIn-v0:
+  n_timesteps: 150000
+
+epsilon_gym/Merge-v0:
+  n_timesteps: 150000
+  gamma: 0.95
+
+epsilon_gym/StopAndGo-v0:
+  n_timesteps: 150000
