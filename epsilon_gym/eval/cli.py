@@ -114,7 +114,7 @@ def _print_lists(imports: list[str]) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym evaluate``; 0 on success."""
     from .report import write_reports
-    from .runner import evaluate
+    from .runner import EpisodeError, evaluate
 
     if args.list:
         _print_lists(args.imports)
@@ -132,6 +132,11 @@ def main(args: argparse.Namespace) -> int:
                                video=args.video, video_format=args.video_format,
                                imports=args.imports, progress=not args.no_progress,
                                reps=args.bootstrap_reps, plots=not args.no_plots)
+        except EpisodeError as exc:
+            print(f"epsilon-gym evaluate: {exc}\nThe episodes that finished are in "
+                  f"{args.out}/episodes.jsonl; fix the cause (or drop that agent) and rerun with "
+                  "--resume.", file=sys.stderr)
+            return 1
         except KeyboardInterrupt:
             print(f"\ninterrupted: finished episodes are in {args.out}/episodes.jsonl; rerun the "
                   "same command with --resume to continue", file=sys.stderr)

@@ -31,6 +31,10 @@ _DROP_INFO = ("action", "rewards")  # info entries the metrics do not need
 _AGENT_CACHE: dict[str, object] = {}
 
 
+class EpisodeError(RuntimeError):
+    """An episode raised; the message names it and carries the worker's traceback."""
+
+
 @dataclass(frozen=True)
 class EpisodeSpec:
     """One episode to run. ``config_json``: canonical env-config overrides; ``imports``: modules
@@ -176,7 +180,7 @@ def run_episode(spec: EpisodeSpec) -> dict:
     try:
         return _run(spec)
     except Exception as exc:  # re-raised with the episode and traceback (worker-safe)
-        raise RuntimeError(f"episode failed: agent={spec.agent!r} env={spec.env_id!r} "
+        raise EpisodeError(f"episode failed: agent={spec.agent!r} env={spec.env_id!r} "
                            f"seed={spec.seed} config={spec.config_json}: {exc!r}\n"
                            f"{traceback.format_exc()}") from None
 

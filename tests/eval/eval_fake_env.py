@@ -97,6 +97,19 @@ class FakeAgent:
         return frame
 
 
+class BrokenAgent(FakeAgent):
+    """Fails at the second step of seed 5."""
+
+    def act(self, observation, info):
+        if self.seed == 5 and info["time"] > 0:
+            raise ZeroDivisionError("broken agent")
+        return 1
+
+    def reset(self, env, seed=None):
+        self.seed = seed
+
+
 if ENV_ID not in gym.registry:
     gym.register(ENV_ID, entry_point=FakeDrivingEnv)
 register_agent(AGENT, FakeAgent)
+register_agent(AGENT + "-broken", BrokenAgent)

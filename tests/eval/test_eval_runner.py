@@ -258,3 +258,13 @@ def test_resume_after_a_real_kill(tmp_path):
     assert not (out / "summary.json").exists()
     assert without_timing(run(out, seeds=seeds, resume=True)) == full
     assert len(EpisodeStore(out).load()) == len(path.read_text().splitlines()) == len(seeds)
+
+
+def test_a_failing_episode_stops_the_run_with_a_clear_error(tmp_path, capsys):
+    out = tmp_path / "broken"
+    rc = cli.main(["evaluate", "--import", "eval_fake_env", "--agent", fake.AGENT + "-broken",
+                   "--env", fake.ENV_ID, "--seeds", "0-7", "--workers", "2", "--out", str(out),
+                   "--no-progress", "--no-plots"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "seed=5" in err and "ZeroDivisionError" in err and "--resume" in err
+    assert 5 not in {r["seed"] for r in EpisodeStore(out).load()}
