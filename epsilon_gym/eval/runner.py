@@ -66,12 +66,13 @@ def make_specs(agents: Sequence[str], scenarios: Iterable[tuple[str, Sequence[in
 
     specs, seen = [], set()
     for env_id, seeds, config in scenarios:
-        cfg = canonical_config(config)
+        cfg, chash = canonical_config(config), (config_hash(config) if config else "")
         for agent in agents:
             for i, seed in enumerate(seeds):
                 path = None
                 if i < video and video_dir is not None:
-                    path = str(Path(video_dir) / video_filename(agent, env_id, seed, video_format))
+                    path = str(Path(video_dir) / video_filename(agent, env_id, seed, video_format,
+                                                                   chash))
                 spec = EpisodeSpec(agent, env_id, int(seed), cfg, tuple(imports), path)
                 if spec.key not in seen:
                     seen.add(spec.key)

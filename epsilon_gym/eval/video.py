@@ -13,15 +13,18 @@ import numpy as np
 VIDEO_FORMATS = ("mp4", "gif")
 
 
-def video_filename(agent: str, env_id: str, seed: int, fmt: str = "mp4") -> str:
-    """A file-system-safe name, e.g. ``eudm+ssc__epsilon_gym-Highway-v0__seed1000.mp4``."""
+def video_filename(agent: str, env_id: str, seed: int, fmt: str = "mp4",
+                   config_hash: str = "") -> str:
+    """A file-system-safe name, e.g. ``eudm+ssc__epsilon_gym-Highway-v0__seed1000.mp4``
+    (``__<config_hash>`` before the extension when given: runs with config overrides)."""
     if fmt not in VIDEO_FORMATS:
         raise ValueError(f"unknown video format {fmt!r}; available: {', '.join(VIDEO_FORMATS)}")
 
     def slug(s: str) -> str:
         return re.sub(r"[^A-Za-z0-9_.+-]+", "-", s).strip("-")
 
-    return f"{slug(agent)}__{slug(env_id)}__seed{int(seed)}.{fmt}"
+    tail = f"__{config_hash}" if config_hash else ""
+    return f"{slug(agent)}__{slug(env_id)}__seed{int(seed)}{tail}.{fmt}"
 
 
 def capture_frame(env, agent) -> np.ndarray:

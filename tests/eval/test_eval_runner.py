@@ -150,7 +150,8 @@ def test_cli_end_to_end_with_plots_and_video(tmp_path, capsys):
                  "metrics_bars.png", "speed_vs_safety.png"):
         assert (out / name).stat().st_size > 0, name
     videos = sorted((out / "videos").iterdir())
-    assert [v.name for v in videos] == ["eval-fake__eval_test-FakeDriving-v0__seed0.gif"]
+    chash = json.loads((out / "summary.json").read_text())["results"][0]["config_hash"]
+    assert [v.name for v in videos] == [f"eval-fake__eval_test-FakeDriving-v0__seed0__{chash}.gif"]
     import imageio.v2 as imageio
 
     frames = imageio.mimread(videos[0])
