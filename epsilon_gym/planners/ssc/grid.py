@@ -11,6 +11,10 @@ plus the perception-noise margin, and the drivable area is eroded by the same am
 of free cells is therefore collision-free for the whole ego footprint, not only its reference
 point (EPSILON skipped this inflation, ``ssc_planner.cc`` 169-174).
 
+Followers (vehicles behind the ego in its own lane at the scene time) are rendered at the
+sample instants without the sweep: the gap behind is theirs to keep (RSS), and sweeping a
+close follower would block every cube ahead of it.
+
 Static limits: outside the union of the lanes' bands (road edges, a lane that ends, a ramp
 before it joins) is occupied in every layer. Cell tests are conservative: an obstacle marks every
 cell its box touches.
@@ -44,6 +48,7 @@ class GridConfig:
     s_front_margin: float = 40.0
     s_len_max: float = 250.0
     d_span_max: float = 12.0
+    d_seed_margin: float = 6.0
     noise_sigmas: float = 2.0
     margin_s: float = 0.5
     margin_d: float = 0.15
@@ -217,12 +222,16 @@ def _rasterise(lo: np.ndarray, hi: np.ndarray, origin: float, res: float, n: int
 
 
 def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_ego: float,
-               s_far: float, n_layers: int, cfg: GridConfig = GridConfig()) -> SdtGrid:
+               s_far: float, n_layers: int, cfg: GridConfig = GridConfig(),
+               d_ego: float = 0.0, ignore_followers: bool = False,
+               d_seeds: tuple[float, float] | None = None) -> SdtGrid:
     """Render the s-d-t grid for ``n_layers`` layers of ``cfg.t_res`` from the scene time.
 
     ``agents``/``t_agents``: the behaviour planner's agent rollout (``Decision.agent_states``)
     and its relative sample times [s]; ``s_ego`` [m] the ego's s on lane ``ref_id``;
-    ``s_far`` [m] the farthest s the seeds reach (sets the grid's s extent).
+    ``s_far`` [m] the farthest s the seeds reach (sets the grid's s extent); ``d_ego`` [m] the
+    ego's d (to tell its followers); ``ignore_followers`` leaves them out altogether;
+    ``d_seeds`` [m] the seeds' (min, max) d: the grid spans ``d_seed_margin`` beyond them.
     """
     road = scene.road
     ref = road.lanes[ref_id]
@@ -234,6 +243,9 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
     lo = np.where(valid, off - 0.5 * widths[:, None], np.inf).min()
     hi = np.where(valid, off + 0.5 * widths[:, None], -np.inf).max()
     lo, hi = max(lo, -cfg.d_span_max), min(hi, cfg.d_span_max)
+    if d_seeds is not None:  # lateral room beyond the seeds is capped (smaller grid)
+        lo = max(lo, d_seeds[0] - cfg.d_seed_margin)
+        hi = min(hi, d_seeds[1] + cfg.d_seed_margin)
     if not np.isfinite(lo) or not np.isfinite(hi) or hi <= lo:
         lo, hi = -0.5 * ref.width, 0.5 * ref.width
     d_origin = np.floor(lo / cfg.d_res) * cfg.d_res - cfg.d_res
@@ -254,22 +266,33 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
     # Dynamic part: agent boxes at the layer boundaries, swept over each layer, dilated.
     t_b = cfg.t_res * np.arange(n_layers + 1)
     st = agent_states_at(scene, agents, np.asarray(t_agents, float), t_b)
-    occ = np.broadcast_to(static, (n_layers, n_s, n_d)).copy()
+    occ = None
     if st["length"].size:
         s_lo, s_hi, d_lo, d_hi = footprint_boxes(ref, st)
         noise = cfg.noise_sigmas * scene.position_std
-        es, ed = hs + cfg.margin_s + noise, hd + cfg.margin_d + noise
-        s_lo = np.minimum(s_lo[:-1], s_lo[1:]) - es
-        s_hi = np.maximum(s_hi[:-1], s_hi[1:]) + es
+        ed = hd + cfg.margin_d + noise
+        # Followers (behind the ego in its own lane now): rendered at the sample instants only,
+        # without the sweep and the extra margin: keeping the gap is their responsibility, and
+        # sweeping them would forbid any cube ahead of a close follower.
+        follow = (s_hi[0] < s_ego - 0.5 * scene.ego.length) & (d_lo[0] < d_ego + 0.5 * scene.ego.width) \
+            & (d_hi[0] > d_ego - 0.5 * scene.ego.width)
+        es = np.where(follow, hs + noise, hs + cfg.margin_s + noise)
+        s_lo = np.where(follow, s_lo[:-1], np.minimum(s_lo[:-1], s_lo[1:])) - es
+        s_hi = np.where(follow, s_hi[:-1], np.maximum(s_hi[:-1], s_hi[1:])) + es
         d_lo = np.minimum(d_lo[:-1], d_lo[1:]) - ed
         d_hi = np.maximum(d_hi[:-1], d_hi[1:]) + ed
+        if ignore_followers:
+            s_lo = np.where(follow, np.inf, s_lo)
         in_s = _rasterise(s_lo, s_hi, s_origin, cfg.s_res, n_s)  # (T, M, S)
         in_d = _rasterise(d_lo, d_hi, d_origin, cfg.d_res, n_d)  # (T, M, D)
         keep = (in_s.any(-1) & in_d.any(-1)).any(0)
         if np.any(keep):
             hit = np.matmul(in_s[:, keep].transpose(0, 2, 1).astype(np.float32),
                             in_d[:, keep].astype(np.float32))
-            occ |= hit > 0.5
+            occ = hit > 0.5
+            occ |= static
+    if occ is None:
+        occ = np.broadcast_to(static, (n_layers, n_s, n_d)).copy()
     return SdtGrid(occ=occ, static=static, s_origin=float(s_origin), d_origin=float(d_origin),
                    s_res=cfg.s_res, d_res=cfg.d_res, t_res=cfg.t_res, ego_half=(hs, hd),
                    lane_offset=off, lane_valid=valid, lane_width=widths)

@@ -6,6 +6,8 @@ applied acceleration) with d-ddot taken from the previous plan at this time (the
 carries no lateral acceleration); replanning from the measured state keeps the loop closed
 with a real tracker (EPSILON replans from the previous trajectory, which assumes perfect
 tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on a scene.
+When the corridor is blocked, it is rebuilt once without the ego's followers (vehicles behind it
+in its lane: keeping that gap is their duty) before the failure is reported.
 
 OSQP (1.1.3, measured on the repository's synthetic scenes, see ``bench.py``): with the scaled
 control points, rho = 0.1 fixed (no adaptive rho updates), sigma = 1e-6, alpha = 1.6,
@@ -113,15 +115,26 @@ class SscPlanner:
 
         t0 = time.perf_counter()
         grid = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
-                          float(np.max(seeds[:, 0])), n_layers, cfg.grid)
+                          float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
+                          d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
         t1 = time.perf_counter()
         timing["grid"] = 1e3 * (t1 - t0)
         limits = _speed_limits(grid, scene, seeds)
         cor = build_corridor(grid, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
         t2 = time.perf_counter()
         timing["corridor"] = 1e3 * (t2 - t1)
+        note = ""
         if cor.failure is not None:
-            return self._fail(SscFailure.INFEASIBLE_CORRIDOR, cor.failure, timing, t_start, grid=grid)
+            # The gap behind is the followers' to keep: retry without them before giving up.
+            grid2 = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
+                               float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
+                               ignore_followers=True,
+                               d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
+            cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+            timing["corridor"] = 1e3 * (time.perf_counter() - t1)
+            if cor2.failure is not None:
+                return self._fail(SscFailure.INFEASIBLE_CORRIDOR, cor.failure, timing, t_start, grid=grid)
+            grid, cor, note = grid2, cor2, "followers ignored"
         cubes = cor.cubes
 
         pcs, qstart = self._pieces(cubes, start)
@@ -161,7 +174,7 @@ class SscPlanner:
                       "s_offset": start[0]}
         timing["total"] = 1e3 * (time.perf_counter() - t_start)
         return SscResult(True, traj, None, cubes, qres.status, qres.iterations, timing,
-                         truncated=cor.truncated, grid=grid)
+                         message=note, truncated=cor.truncated, grid=grid)
 
     # ---- steps ---------------------------------------------------------------------------
     def _prepare(self, scene: Scene, decision: Decision):
@@ -183,6 +196,12 @@ class SscPlanner:
             return "ego_states need >= 2 samples of equal-length t, x, y, speed, heading"
         if not np.all(np.isfinite(np.concatenate([t, x, y, v, h]))):
             return "ego_states contain non-finite values"
+        ag = decision.agent_states or {}
+        m = len(np.asarray(ag.get("ids", ()))) if ag else 0
+        for key in ("x", "y", "heading") if m else ():
+            arr = np.asarray(ag.get(key, np.zeros(0)), dtype=float)
+            if arr.shape != (len(t), m) or not np.all(np.isfinite(arr)):
+                return f"agent_states[{key!r}] must be finite with shape ({len(t)}, {m})"
         dt = cfg.grid.t_res
         t_rel = _relative_times(t, scene.time, decision.dt)
         if np.any(np.diff(t_rel) <= 0):
@@ -210,6 +229,8 @@ class SscPlanner:
         seeds[1:, 1] = np.interp(tk, tt, np.concatenate([[d0], ds[keep]]))
         seed_sd = np.concatenate([[sd0], np.interp(tk, tt, np.concatenate([[sd0], sds[keep]]))])
         start = np.array([s0, sd0, sdd0, d0, dd0, ddd0])
+        if not np.all(np.isfinite(start)) or not np.all(np.isfinite(seeds)):
+            return "non-finite ego state or seeds"
         return ref_id, ref, start, seeds, seed_sd, t_rel
 
     def _prev_lateral_accel(self, scene: Scene, ref_id: int) -> float:

@@ -23,6 +23,7 @@ from functools import lru_cache
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from osqp.interface import OSQPException
 
 from .bezier import bernstein_basis, derivative_sq_hessian
 
@@ -46,14 +47,16 @@ class QpConfig:
     a_max: float = 2.5
     d_acc_max: float = 2.0
     shrink: float = 0.02
-    accept_violation: float = 0.02
+    accept_position: float = 0.02
+    accept_dynamic: float = 0.1
+    accept_equality: float = 0.05
     cost_scale: float = 1.0
     rho: float = 0.1
     sigma: float = 1e-6
     alpha: float = 1.6
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
-    max_iter: int = 4000
+    max_iter: int = 2000
     polish: bool = True
     scaling: int = 10
     adaptive_rho_interval: int = 0
@@ -240,6 +243,16 @@ def nominal_control_points(pcs: Pieces, start: np.ndarray, ref_t: np.ndarray, re
     return c / pcs.T[:, None, None]
 
 
+@lru_cache(maxsize=64)
+def _row_kinds(n: int) -> np.ndarray:
+    """Row type of the constraint matrix for n pieces: 0 equality, 1 position, 2 velocity or
+    acceleration control point."""
+    per = np.array([1] * NC + [2] * (DEG + DEG - 1))
+    out = np.concatenate([np.zeros(6 + 6 * (n - 1), dtype=np.int64), np.tile(per, 2 * n)])
+    out.setflags(write=False)
+    return out
+
+
 class BezierQp:
     """Builds and solves SSC's QP; keeps one OSQP solver per piece count across calls."""
 
@@ -328,29 +341,41 @@ class BezierQp:
         pat, x_nom = pr["pattern"], pr["x_nom"]
         solver = self._solvers.get(n)
         reused = solver is not None
-        if not reused:
-            P = sp.csc_matrix((pr["P"], pat.p_indices, pat.p_indptr), shape=(n * NV, n * NV))
-            A = sp.csc_matrix((pr["A"], pat.a_indices, pat.a_indptr), shape=(pat.n_rows, n * NV))
-            solver = osqp.OSQP(algebra="builtin")
-            solver.setup(P, pr["q"], A, pr["l"], pr["u"], **self.osqp_settings())
-            self._solvers[n] = solver
-        else:
-            solver.update(q=pr["q"], l=pr["l"], u=pr["u"], Px=pr["P"], Ax=pr["A"])
-        if warm_x is not None and np.all(np.isfinite(warm_x)):
-            solver.warm_start(x=(np.asarray(warm_x, float) - x_nom).reshape(-1))
-        t1 = time.perf_counter()
-        res = solver.solve(raise_error=False)
-        t2 = time.perf_counter()
+        try:
+            if not reused:
+                P = sp.csc_matrix((pr["P"], pat.p_indices, pat.p_indptr), shape=(n * NV, n * NV))
+                A = sp.csc_matrix((pr["A"], pat.a_indices, pat.a_indptr), shape=(pat.n_rows, n * NV))
+                solver = osqp.OSQP(algebra="builtin")
+                solver.setup(P, pr["q"], A, pr["l"], pr["u"], **self.osqp_settings())
+                self._solvers[n] = solver
+            else:
+                solver.update(q=pr["q"], l=pr["l"], u=pr["u"], Px=pr["P"], Ax=pr["A"])
+            if warm_x is not None and np.all(np.isfinite(warm_x)):
+                solver.warm_start(x=(np.asarray(warm_x, float) - x_nom).reshape(-1))
+            t1 = time.perf_counter()
+            res = solver.solve(raise_error=False)
+            t2 = time.perf_counter()
+        except (ValueError, RuntimeError, OSQPException) as exc:  # invalid data, bad setup
+            self._solvers.pop(n, None)
+            return QpResult(ok=False, x=None, status=f"osqp error: {exc}", status_val=-1, iterations=0,
+                            setup_ms=1e3 * (time.perf_counter() - t0), solve_ms=0.0,
+                            max_violation=float("inf"))
         info = res.info
         delta = res.x
         viol = np.inf
         if delta is not None and np.all(np.isfinite(delta)):
             ax = np.bincount(pat.a_rows, weights=pr["A"] * delta[pat.a_cols], minlength=pat.n_rows)
             r = pr["row_scale"]
-            viol = float(max(np.max((pr["l"] - ax) / r), np.max((ax - pr["u"]) / r), 0.0))
+            v = np.maximum(np.maximum((pr["l"] - ax) / r, (ax - pr["u"]) / r), 0.0)  # SI units
+            kind = _row_kinds(n)
+            within = (v[kind == 0].max() <= cfg.accept_equality and v[kind == 1].max() <= cfg.accept_position
+                      and v[kind == 2].max() <= cfg.accept_dynamic)
+            viol = float(v.max()) if within else float("inf") if not np.all(np.isfinite(v)) else float(v.max())
+        else:
+            within = False
         good = info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
                                    osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-        ok = bool(good and viol <= cfg.accept_violation)
+        ok = bool(good and within)
         if not ok:  # a failed solve leaves a poor iterate: do not warm start from it
             self._solvers.pop(n, None)
         x = delta.reshape(n, 2, NC) + x_nom if ok else None
