@@ -192,3 +192,23 @@ def test_bench_reports_the_keys():
     for key in ("median_ms", "p95_ms", "corridor_median_ms", "qp_median_ms",
                 "osqp_iterations_median", "failure_rate"):
         assert np.isfinite(out[key])
+
+
+def test_random_scenes_never_raise_and_keep_the_invariants():
+    pairs = random_scenes(24, seed=5) + random_scenes(8, seed=6, position_std=0.3)
+    planner = SscPlanner()  # one planner: exercises the solver re-use across different scenes
+    failures = 0
+    for scene, dec in pairs:
+        res = planner.plan(scene, dec)
+        if not res.ok:
+            assert isinstance(res.failure, SscFailure) and res.trajectory is None
+            failures += 1
+            continue
+        occ = res.grid.occ
+        for c in res.cubes:
+            i0, i1, j0, j1, k0, k1 = c.cells
+            assert not occ[k0:k1, i0:i1 + 1, j0:j1 + 1].any()
+        tr = res.trajectory
+        assert np.all(np.isfinite(tr.x + tr.y + tr.heading + tr.speed + tr.accel + tr.curvature))
+        assert tr.x[0] == pytest.approx(scene.ego.x, abs=1e-3) and tr.y[0] == pytest.approx(scene.ego.y, abs=1e-3)
+    assert failures <= 3

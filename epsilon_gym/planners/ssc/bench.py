@@ -8,6 +8,8 @@ warm-start from the previous one. Pin the process to one core (``taskset -c 0``)
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ...traffic.scene import Scene
@@ -24,16 +26,19 @@ def _stats(values: list[float]) -> tuple[float, float]:
 
 def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int = 5,
               config: SscConfig | None = None) -> dict:
-    """{"ssc": {"median_ms", "p95_ms", "corridor_median_ms", "corridor_p95_ms", "qp_median_ms",
+    """{"ssc": {"median_ms", "p95_ms", "cpu_median_ms", "cpu_p95_ms", "corridor_median_ms", "corridor_p95_ms", "qp_median_ms",
     "qp_p95_ms", "grid_median_ms", "osqp_iterations_median", "osqp_iterations_p95",
     "failure_rate", "failures", "cycles"}}: cycle = grid + corridor + QP + conversion [ms];
-    failure rate over the pairs (first repeat), ``failures`` counts them by type."""
-    total, grid, corridor, qp, iters = [], [], [], [], []
+    failure rate over the pairs (first repeat), ``failures`` counts them by type. ``cpu_*``:
+    process CPU time of the same cycles (insensitive to other processes on a shared machine)."""
+    total, cpu, grid, corridor, qp, iters = [], [], [], [], [], []
     failures: dict[str, int] = {}
     for scene, decision in scenes_and_decisions:
         for r in range(max(1, repeats)):
             planner = SscPlanner(config)
+            c0 = time.process_time()
             res = planner.plan(scene, decision)
+            cpu.append(1e3 * (time.process_time() - c0))
             t = res.timing_ms
             total.append(t["total"])
             grid.append(t["grid"])
@@ -50,7 +55,8 @@ def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int =
     q_med, q_p95 = _stats(qp)
     g_med, _ = _stats(grid)
     i_med, i_p95 = _stats(iters)
-    return {"ssc": {"median_ms": med, "p95_ms": p95, "corridor_median_ms": c_med,
+    cpu_med, cpu_p95 = _stats(cpu)
+    return {"ssc": {"median_ms": med, "p95_ms": p95, "cpu_median_ms": cpu_med, "cpu_p95_ms": cpu_p95, "corridor_median_ms": c_med,
                     "corridor_p95_ms": c_p95, "qp_median_ms": q_med, "qp_p95_ms": q_p95,
                     "grid_median_ms": g_med, "osqp_iterations_median": i_med,
                     "osqp_iterations_p95": i_p95,
@@ -62,8 +68,6 @@ def bench_eudm_ssc(scenes: list[Scene], repeats: int = 3, eudm_config=None,
                    config: SscConfig | None = None) -> dict:
     """{"eudm+ssc": {"median_ms", "p95_ms", "eudm_median_ms", "ssc_median_ms", "failure_rate"}}:
     the full expert cycle (EUDM decision + SSC plan) per scene; needs ``planners.eudm``."""
-    import time
-
     from ..eudm import EudmPlanner
 
     total, eudm_t, ssc_t = [], [], []

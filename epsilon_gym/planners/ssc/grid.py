@@ -36,9 +36,12 @@ from ...traffic.scene import Scene
 class GridConfig:
     """Grid resolutions [m, m, s], extent and safety margins.
 
-    ``noise_sigmas`` x ``scene.position_std`` [m] is added around every agent;
-    ``margin_s``/``margin_d`` [m] are extra clearances; ``heading_allowance`` [rad] is the ego
-    heading offset from the lane that the footprint dilation covers.
+    s starts ``s_back`` behind the ego and ends ``s_front_margin`` past the farthest seed (at
+    most ``s_len_max``); d covers the road, within ``d_span_max`` of the reference lane and
+    ``d_seed_margin`` of the seeds. ``noise_sigmas`` x ``scene.position_std`` [m] is added
+    around every agent; ``margin_s``/``margin_d`` [m] are extra clearances;
+    ``heading_allowance`` [rad] is the ego heading offset from the lane that the footprint
+    dilation covers; ``static_margin_d`` [m] extra clearance to the road edges.
     """
 
     s_res: float = 1.0

@@ -9,11 +9,18 @@ tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on
 When the corridor is blocked, it is rebuilt once without the ego's followers (vehicles behind it
 in its lane: keeping that gap is their duty) before the failure is reported.
 
-OSQP (1.1.3, measured on the repository's synthetic scenes, see ``bench.py``): with the scaled
-control points, rho = 0.1 fixed (no adaptive rho updates), sigma = 1e-6, alpha = 1.6,
-eps 1e-4 and polishing, solves converge in a few hundred iterations; the default
-duality-gap check is kept. The per-count solver is re-used across cycles (``update``) and
-warm-started from the previous trajectory refitted onto the new pieces.
+OSQP (1.1.3). What made it converge (measured on recorded and synthetic scenes, ``bench.py``):
+(1) the QP is solved for the *deviation* from a C2 quintic-Hermite nominal through the seed
+(``qp.nominal_control_points``), so variables, linear cost and bounds are of order metres and
+the relative tolerances mean something; (2) constraint rows scaled to unit norm; (3) long
+pieces (the corridor grows cubes in time first, up to 1 s): a piece's stiffest jerk mode scales
+like T^-6, and 0.2 s pieces were what made OSQP stall for thousands of iterations; (4) the
+duality-gap termination check off (it alone doubled the iterations); rho 0.1 with OSQP's
+adaptive rho, sigma 1e-6, alpha 1.6, eps_abs = eps_rel = 1e-4, polishing on, max_iter 2000.
+Acceptance is by the physical violation of the returned point (position <= 2 cm, which the
+2 cm cube shrink absorbs; velocity/acceleration <= 0.1), not by the status string alone.
+The per-count solver is re-used across cycles (``update``, no new setup) and warm-started
+from the previous trajectory refitted onto the new pieces (primal) and its last dual.
 """
 
 from __future__ import annotations
@@ -103,7 +110,7 @@ class SscPlanner:
         """Plan the ego's trajectory for ``decision`` in ``scene`` (see the module docstring)."""
         t_start = time.perf_counter()
         cfg = self.config
-        timing = {"grid": 0.0, "corridor": 0.0, "qp": 0.0}
+        timing = {"prepare": 0.0, "grid": 0.0, "corridor": 0.0, "qp": 0.0, "output": 0.0}
         try:
             prep = self._prepare(scene, decision)
         except (KeyError, ValueError, TypeError, IndexError) as exc:
@@ -114,6 +121,7 @@ class SscPlanner:
         n_layers = len(seeds) - 1
 
         t0 = time.perf_counter()
+        timing["prepare"] = 1e3 * (t0 - t_start)
         grid = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
                           float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
                           d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
@@ -172,7 +180,9 @@ class SscPlanner:
             "control_points": qres.x, "t_lo": pcs.t_lo, "T": pcs.T, "s_offset": start[0]})
         self._prev = {"t0": scene.time, "ref": ref_id, "x": qres.x, "t_lo": pcs.t_lo, "T": pcs.T,
                       "s_offset": start[0]}
-        timing["total"] = 1e3 * (time.perf_counter() - t_start)
+        t4 = time.perf_counter()
+        timing["output"] = 1e3 * (t4 - t3)
+        timing["total"] = 1e3 * (t4 - t_start)
         return SscResult(True, traj, None, cubes, qres.status, qres.iterations, timing,
                          message=note, truncated=cor.truncated, grid=grid)
 
