@@ -3,7 +3,8 @@
 Acts in the env's ``continuous`` action space (``{"action": {"type": "continuous"}}``). Each
 step: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
 ``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
-trajectory if still valid, else a comfortable stop, else maximum braking); the tracker turns
+trajectory if still valid against the scene and the decision, else a comfortable stop, else
+maximum braking; see ``planners/control/fallback.py``); the tracker turns
 the trajectory into ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
 result, the fallback kind (None when SSC succeeded) and timings [ms].
 """
@@ -77,7 +78,8 @@ class EudmSscAgent:
         if result is not None and result.ok:
             traj = result.trajectory
         else:
-            traj, kind = fallback_trajectory(scene, self.trajectory, scene.time, self.fallback_config)
+            traj, kind = fallback_trajectory(scene, self.trajectory, scene.time, self.fallback_config,
+                                             decision=decision)
         self.trajectory = traj
         action = self.tracker.control(scene.ego, traj, scene.time - float(traj.meta.get("t0", scene.time)))
         t3 = time.perf_counter()

@@ -86,6 +86,8 @@ def test_trajectory_inside_cubes_within_bounds_and_c2(plans):
             assert np.all(np.abs(ev[1, 1]) <= c.d_dot_max + tol)
             assert np.all((ev[2, 0] >= q.a_min - tol) & (ev[2, 0] <= q.a_max + tol))
             assert np.all(np.abs(ev[2, 1]) <= q.d_acc_max + tol)
+            if n > 0:  # heading offset from the lane bounded: |d'| <= ratio * s'
+                assert np.all(np.abs(ev[1, 1]) <= q.heading_ratio * ev[1, 0] + tol)
         for n in range(len(T) - 1):  # C2 at the joints: left and right limits agree
             tj = t_lo[n + 1]
             left = evaluate(x[n:n + 1], t_lo[n:n + 1], T[n:n + 1], np.array([tj]), 2)

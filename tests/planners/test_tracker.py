@@ -98,3 +98,22 @@ def test_fallback_order():
     # the previous trajectory is dropped when someone now stands on it
     traj, kind = fallback_trajectory(blocked, prev_traj, blocked.time + 0.5)
     assert kind == "max_brake"
+
+
+def test_stale_previous_plan_is_dropped_when_the_decision_brakes():
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 160.0, 20.0)])
+    prev_traj = SscPlanner().plan(scene, make_decision(scene, accel=1.0)).trajectory
+    assert fallback_trajectory(scene, prev_traj, scene.time + 0.5)[1] == "previous"
+    braking = make_decision(scene, accel=-3.0)
+    traj, kind = fallback_trajectory(scene, prev_traj, scene.time + 0.5, decision=braking)
+    assert kind == "comfort_stop"
+    # a leader that the decision's rollout has braking hard makes even the comfort stop unsafe
+    lead = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 118.0, 20.0)])
+    dec = make_decision(lead, accel=-5.0)
+    ag = dict(dec.agent_states)
+    t = np.asarray(dec.ego_states["t"]) - lead.time
+    v = np.maximum(20.0 - 8.0 * t, 0.0)
+    ag["x"] = lead.x[0] + np.cumsum(np.r_[v[0] * t[0], 0.5 * (v[1:] + v[:-1]) * np.diff(t)])[:, None]
+    dec.agent_states = ag
+    assert fallback_trajectory(lead, None, lead.time)[1] == "comfort_stop"
+    assert fallback_trajectory(lead, None, lead.time, decision=dec)[1] == "max_brake"

@@ -1,11 +1,18 @@
 """Fallback trajectories when the motion planner fails: keep, stop comfortably, or brake hard.
 
-Order (issue 4): the previous trajectory if it has not expired and is collision-free against
-the current scene (other vehicles predicted at constant velocity over ``check_horizon``);
-else a comfortable stop along the current lane (``comfort_decel``), if it hits no vehicle
-ahead of the ego; else maximum braking (``max_decel``, the continuous action's limit).
-Vehicles behind are ignored for the two stops: braking cannot avoid them.
-Every trajectory is world frame, t relative to ``meta["t0"]`` = the scene time it was made at.
+Order (issue 4): the previous trajectory if it is still valid; else a comfortable stop along
+the current lane (``comfort_decel``) if it hits no vehicle ahead; else maximum braking
+(``max_decel``, the continuous action's limit). Vehicles behind are ignored for the two stops:
+braking cannot avoid them.
+
+"Valid" for the previous trajectory: not expired (``min_remaining`` left), collision-free over
+``check_horizon`` against the other vehicles predicted at constant velocity *and*, when the
+current behaviour decision is given, against that decision's rollout of them (which knows
+about braking leaders and cut-ins), and no faster than the decision's own ego rollout by more
+than ``speed_tolerance`` (a stale plan that still accelerates while the behaviour planner now
+brakes is not kept). A previous fallback stop, like a new one, is only checked against the
+vehicles ahead, so a stop in progress is kept rather than softened. Every trajectory is world frame, t relative to ``meta["t0"]`` = the scene
+time it was made at.
 """
 
 from __future__ import annotations
@@ -17,12 +24,14 @@ import numpy as np
 from ...traffic.collision import boxes_overlap
 from ...traffic.frenet import lane_curvature, to_cartesian, to_frenet
 from ...traffic.scene import Scene, Trajectory
+from ..decision import Decision
 
 
 @dataclass(frozen=True)
 class FallbackConfig:
     """Decelerations [m/s^2], the least remaining duration [s] of a reusable previous
-    trajectory, the collision-check horizon [s] and step [s], the safety margin [m]."""
+    trajectory, the collision-check horizon [s] and step [s], the safety margin [m], the
+    speed excess over the decision's ego rollout [m/s] that invalidates the previous plan."""
 
     comfort_decel: float = 3.0
     max_decel: float = 5.0
@@ -30,7 +39,40 @@ class FallbackConfig:
     check_horizon: float = 3.0
     check_dt: float = 0.1
     margin: float = 0.3
+    speed_tolerance: float = 1.5
     sample_dt: float = 0.1
+
+
+def _interp_cols(t_src: np.ndarray, v: np.ndarray, t: np.ndarray) -> np.ndarray:
+    k = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, max(len(t_src) - 2, 0))
+    if len(t_src) < 2:
+        return np.repeat(v[:1], len(t), axis=0)
+    w = np.clip((t - t_src[k]) / (t_src[k + 1] - t_src[k]), 0.0, 1.0)[:, None]
+    return v[k] * (1 - w) + v[k + 1] * w
+
+
+def predictions(scene: Scene, rel: np.ndarray, decision: Decision | None = None) -> list[tuple]:
+    """Other vehicles' (x, y, heading, length, width) at relative times rel (T,), arrays (T, M):
+    constant velocity from the scene, plus the decision's rollout when given."""
+    out = []
+    if scene.n:
+        h = scene.heading
+        out.append((scene.x + scene.speed * np.cos(h) * rel[:, None],
+                    scene.y + scene.speed * np.sin(h) * rel[:, None],
+                    np.broadcast_to(h, (len(rel), scene.n)), scene.length, scene.width))
+    ag = decision.agent_states if decision is not None else None
+    if ag and len(np.asarray(ag.get("ids", ()))):
+        t = np.asarray(decision.ego_states["t"], float)
+        t = t - scene.time if scene.time > 0 and t[0] >= scene.time - 1e-6 else t
+        m = len(np.asarray(ag["ids"]))
+        xs = np.asarray(ag["x"], float).reshape(len(t), m)
+        ys = np.asarray(ag["y"], float).reshape(len(t), m)
+        hs = np.unwrap(np.asarray(ag["heading"], float).reshape(len(t), m), axis=0)
+        length = np.broadcast_to(np.asarray(ag.get("length", 5.0), float), (m,))
+        width = np.broadcast_to(np.asarray(ag.get("width", 2.0), float), (m,))
+        out.append((_interp_cols(t, xs, rel), _interp_cols(t, ys, rel), _interp_cols(t, hs, rel),
+                    length, width))
+    return out
 
 
 def _ego_poses(traj: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -39,27 +81,26 @@ def _ego_poses(traj: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 
 
 def collides(scene: Scene, traj: Trajectory, tau: float, horizon: float, margin: float,
-             ahead_only: bool = False, dt: float = 0.1) -> bool:
-    """Whether ``traj`` (from its time ``tau`` [s] for ``horizon`` [s]) overlaps any perceived
-    vehicle predicted at constant velocity (positions inflated by ``margin`` [m] plus twice
-    the position noise std). ``ahead_only``: only vehicles ahead of the ego along its heading."""
-    if scene.n == 0:
-        return False
+             ahead_only: bool = False, dt: float = 0.1, decision: Decision | None = None) -> bool:
+    """Whether ``traj`` (from its time ``tau`` [s], for ``horizon`` [s]) overlaps a predicted
+    vehicle (``predictions``), boxes inflated by ``margin`` [m] plus twice the position noise
+    std. ``ahead_only``: only vehicles ahead of the ego along its heading now."""
     rel = np.arange(0.0, horizon + 1e-9, dt)
     ex, ey, eh = _ego_poses(traj, np.minimum(tau + rel, traj.t[-1]))
-    cols = np.ones(scene.n, dtype=bool)
-    if ahead_only:
-        e = scene.ego
-        cols = (scene.x - e.x) * np.cos(e.heading) + (scene.y - e.y) * np.sin(e.heading) > 0.0
-        if not np.any(cols):
-            return False
-    v, h = scene.speed[cols], scene.heading[cols]
-    ax = scene.x[cols] + v * np.cos(h) * rel[:, None]
-    ay = scene.y[cols] + v * np.sin(h) * rel[:, None]
+    e = scene.ego
     m = margin + 2.0 * scene.position_std
-    hit = boxes_overlap(ex[:, None], ey[:, None], eh[:, None], scene.ego.length, scene.ego.width,
-                        ax, ay, h[None], scene.length[cols][None], scene.width[cols][None], margin=m)
-    return bool(hit.any())
+    for ax, ay, ah, length, width in predictions(scene, rel, decision):
+        cols = np.ones(ax.shape[1], dtype=bool)
+        if ahead_only:
+            cols = (ax[0] - e.x) * np.cos(e.heading) + (ay[0] - e.y) * np.sin(e.heading) > 0.0
+        if not np.any(cols):
+            continue
+        hit = boxes_overlap(ex[:, None], ey[:, None], eh[:, None], e.length, e.width,
+                            ax[:, cols], ay[:, cols], ah[:, cols], length[cols][None],
+                            width[cols][None], margin=m)
+        if hit.any():
+            return True
+    return False
 
 
 def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1, kind: str = "stop") -> Trajectory:
@@ -81,19 +122,36 @@ def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1, kind: st
                       meta={"planner": "fallback", "kind": kind, "t0": scene.time})
 
 
+def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision: Decision,
+                          now: float, tol: float) -> bool:
+    t = np.asarray(decision.ego_states["t"], float)
+    t = t - now if now > 0 and t[0] >= now - 1e-6 else t
+    rel = np.arange(0.0, horizon + 1e-9, 0.1)
+    v_prev = np.interp(np.minimum(tau + rel, prev.t[-1]), prev.t, prev.speed)
+    v_dec = np.interp(rel, t, np.asarray(decision.ego_states["speed"], float))
+    return bool(np.any(v_prev > v_dec + tol))
+
+
 def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
-                        config: FallbackConfig | None = None) -> tuple[Trajectory, str]:
+                        config: FallbackConfig | None = None,
+                        decision: Decision | None = None) -> tuple[Trajectory, str]:
     """(trajectory, kind) with kind in {"previous", "comfort_stop", "max_brake"}; ``now`` [s]
-    is the scene time, ``previous.meta["t0"]`` the time that trajectory started."""
+    is the scene time, ``previous.meta["t0"]`` the time that trajectory started; ``decision``
+    (optional) the current behaviour decision, used to judge validity (module docstring)."""
     cfg = config or FallbackConfig()
     if previous is not None and len(previous.t) >= 2:
         tau = now - float(previous.meta.get("t0", now))
         remaining = float(previous.t[-1]) - tau
-        if tau >= 0.0 and remaining >= cfg.min_remaining and not collides(
-                scene, previous, tau, min(cfg.check_horizon, remaining), cfg.margin, dt=cfg.check_dt):
+        horizon = min(cfg.check_horizon, remaining)
+        if tau >= 0.0 and remaining >= cfg.min_remaining \
+                and not (decision is not None and _faster_than_decision(
+                    previous, tau, horizon, decision, now, cfg.speed_tolerance)) \
+                and not collides(scene, previous, tau, horizon, cfg.margin, dt=cfg.check_dt,
+                                 decision=decision,
+                                 ahead_only=previous.meta.get("planner") == "fallback"):
             return previous, "previous"
     stop = stop_trajectory(scene, cfg.comfort_decel, cfg.sample_dt, "comfort_stop")
     if not collides(scene, stop, 0.0, min(cfg.check_horizon, float(stop.t[-1])), cfg.margin,
-                    ahead_only=True, dt=cfg.check_dt):
+                    ahead_only=True, dt=cfg.check_dt, decision=decision):
         return stop, "comfort_stop"
     return stop_trajectory(scene, cfg.max_decel, cfg.sample_dt, "max_brake"), "max_brake"

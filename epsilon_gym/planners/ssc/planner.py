@@ -66,7 +66,7 @@ class SscConfig:
 @dataclass
 class SscResult:
     """``ok`` and the world ``trajectory`` (t relative to the scene time), else a typed
-    ``failure`` with a ``message``; the corridor ``cubes``, OSQP ``status``/``iterations``,
+    ``failure``; ``message`` says why (or, on success, notes such as "followers ignored"); the corridor ``cubes``, OSQP ``status``/``iterations``,
     ``timing_ms`` (grid, corridor, qp, total), whether the corridor was ``truncated``."""
 
     ok: bool
@@ -261,7 +261,8 @@ class SscPlanner:
             t_lo=np.array([c.t_lo for c in cubes]), T=np.array([c.t_hi - c.t_lo for c in cubes]),
             s_lo=np.array([c.s_lo for c in cubes]) - s0, s_hi=np.array([c.s_hi for c in cubes]) - s0,
             d_lo=np.array([c.d_lo for c in cubes]), d_hi=np.array([c.d_hi for c in cubes]),
-            v_max=np.array([c.v_max for c in cubes]), d_dot_max=np.array([c.d_dot_max for c in cubes]))
+            v_max=np.array([c.v_max for c in cubes]), d_dot_max=np.array([c.d_dot_max for c in cubes]),
+            heading_ratio=np.full(len(cubes), qc.heading_ratio))
         q = start.copy()
         q[0] = 0.0
         T0 = pcs.T[0]
@@ -269,6 +270,8 @@ class SscPlanner:
         # second velocity control point v0 + a0 T/4 must stay in [0, v_max]
         q[2] = float(np.clip(q[2], max(qc.a_min, -4.0 * q[1] / T0), min(qc.a_max, 4.0 * (pcs.v_max[0] - q[1]) / T0)))
         pcs.d_dot_max[0] = max(pcs.d_dot_max[0], abs(q[4]) + 0.05)
+        # the measured heading offset may exceed the bound: the first piece allows it
+        pcs.heading_ratio[0] = max(qc.heading_ratio, (abs(q[4]) + 0.05) / max(q[1], 1e-2))
         q[5] = float(np.clip(q[5], -qc.d_acc_max, qc.d_acc_max))
         return pcs, q
 

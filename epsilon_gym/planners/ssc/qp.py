@@ -6,8 +6,12 @@ Cost: w_jerk * int jerk^2 dt (Hessian Q/T^3 per piece) + w_prox * sum_i |p(t_i) 
 Equalities: start state (p, p', p'') on both axes and C2 continuity at every joint.
 Inequalities (convex hull / hodograph, so they hold for the whole curve): the 6 position
 control points inside the cube (shrunk by ``shrink``), the 5 velocity and 4 acceleration
-control points inside the per-piece dynamic bounds.
-Positions are local: s measured from the ego's start s (the planner subtracts it).
+control points inside the per-piece dynamic bounds, and |d-dot_j| <= ratio * s-dot_j on each
+pair of velocity control points, which bounds the heading offset from the lane everywhere
+(atan(ratio)) and forbids sliding sideways at standstill.
+Positions are local: s measured from the ego's start s (the planner subtracts it). OSQP solves
+for the deviation from a C2 nominal through the seed (``nominal_control_points``), with the
+constraint rows scaled to unit norm; acceptance checks the physical violation per row type.
 
 OSQP handling: the sparsity pattern depends only on the piece count, so one solver per count is
 kept and re-used through ``update`` (no new setup), warm-started from the caller's guess (the
@@ -46,6 +50,7 @@ class QpConfig:
     a_min: float = -5.0
     a_max: float = 2.5
     d_acc_max: float = 2.0
+    heading_ratio: float = 0.25
     shrink: float = 0.02
     accept_position: float = 0.02
     accept_dynamic: float = 0.1
@@ -68,7 +73,8 @@ class QpConfig:
 @dataclass
 class Pieces:
     """Per-piece data (N,): start time t_lo [s] and duration T [s], position bounds (local s,
-    d) [m], s-dot upper bound and |d-dot| bound [m/s]."""
+    d) [m], s-dot upper bound and |d-dot| bound [m/s], and the bound on |d-dot| / s-dot
+    (tangent of the heading offset from the lane)."""
 
     t_lo: np.ndarray
     T: np.ndarray
@@ -78,6 +84,7 @@ class Pieces:
     d_hi: np.ndarray
     v_max: np.ndarray
     d_dot_max: np.ndarray
+    heading_ratio: np.ndarray
 
     @property
     def n(self) -> int:
@@ -103,15 +110,16 @@ class QpResult:
 
 # entries: (row, piece, axis, ctrl, coefficient, power of T)
 def _pattern_entries(n: int) -> tuple[np.ndarray, ...]:
-    rows, pcs, axs, cps, coef, pw = [], [], [], [], [], []
+    rows, pcs, axs, cps, coef, pw, rf = [], [], [], [], [], [], []
 
-    def add(r, p, a, j, c, e):
+    def add(r, p, a, j, c, e, ratio=0):
         rows.append(r)
         pcs.append(p)
         axs.append(a)
         cps.append(j)
         coef.append(c)
         pw.append(e)
+        rf.append(ratio)
 
     r = 0
     for a in range(2):  # start state: p = T x0, p' = 5 (x1 - x0), p'' = 20 (x2 - 2 x1 + x0) / T
@@ -148,7 +156,15 @@ def _pattern_entries(n: int) -> tuple[np.ndarray, ...]:
                 for dj, c in enumerate((20.0, -40.0, 20.0)):
                     add(r, p, a, j + dj, c, -1)
                 r += 1
-    arr = [np.asarray(v) for v in (rows, pcs, axs, cps, coef, pw)]
+    for p in range(n):  # heading: +-d-dot_j - ratio * s-dot_j <= 0 on the velocity control points
+        for sign in (1.0, -1.0):
+            for j in range(DEG):
+                add(r, p, 1, j, -5.0 * sign, 0)
+                add(r, p, 1, j + 1, 5.0 * sign, 0)
+                add(r, p, 0, j, 5.0, 0, 1)
+                add(r, p, 0, j + 1, -5.0, 0, 1)
+                r += 1
+    arr = [np.asarray(v) for v in (rows, pcs, axs, cps, coef, pw, rf)]
     return (*arr, n_eq, r)
 
 
@@ -162,6 +178,7 @@ class _Pattern:
     a_cols: np.ndarray
     a_coef: np.ndarray
     a_pow: np.ndarray
+    a_ratio: np.ndarray
     a_indices: np.ndarray
     a_indptr: np.ndarray
     n_eq: int
@@ -182,7 +199,7 @@ def _csc_order(rows: np.ndarray, cols: np.ndarray, n_cols: int):
 
 @lru_cache(maxsize=64)
 def _make_pattern(n: int) -> _Pattern:
-    rows, pcs, axs, cps, coef, pw, n_eq, n_rows = _pattern_entries(n)
+    rows, pcs, axs, cps, coef, pw, rf, n_eq, n_rows = _pattern_entries(n)
     cols = pcs * NV + axs * NC + cps
     order, a_idx, a_ptr = _csc_order(rows, cols, n * NV)
     # triu(P): block diagonal 6x6 per (piece, axis)
@@ -195,7 +212,7 @@ def _make_pattern(n: int) -> _Pattern:
     pcol = pp * NV + pa * NC + b_
     p_order, p_idx, p_ptr = _csc_order(prow, pcol, n * NV)
     return _Pattern(n=n, a_rows=rows[order], a_piece=pcs[order], a_cols=cols[order],
-                    a_coef=coef[order], a_pow=pw[order], a_indices=a_idx, a_indptr=a_ptr,
+                    a_coef=coef[order], a_pow=pw[order], a_ratio=rf[order].astype(bool), a_indices=a_idx, a_indptr=a_ptr,
                     n_eq=n_eq, n_rows=n_rows, p_piece=pp[p_order], p_axis=pa[p_order],
                     p_a=a_[p_order], p_b=b_[p_order], p_indices=p_idx, p_indptr=p_ptr)
 
@@ -248,7 +265,8 @@ def _row_kinds(n: int) -> np.ndarray:
     """Row type of the constraint matrix for n pieces: 0 equality, 1 position, 2 velocity or
     acceleration control point."""
     per = np.array([1] * NC + [2] * (DEG + DEG - 1))
-    out = np.concatenate([np.zeros(6 + 6 * (n - 1), dtype=np.int64), np.tile(per, 2 * n)])
+    out = np.concatenate([np.zeros(6 + 6 * (n - 1), dtype=np.int64), np.tile(per, 2 * n),
+                          np.full(2 * DEG * n, 2)])
     out.setflags(write=False)
     return out
 
@@ -268,6 +286,7 @@ class BezierQp:
                  ref_t: np.ndarray, ref_s: np.ndarray, ref_d: np.ndarray, ref_w: np.ndarray):
         cfg, n, T = self.cfg, pcs.n, pcs.T
         a_data = pat.a_coef * T[pat.a_piece] ** pat.a_pow
+        a_data = np.where(pat.a_ratio, a_data * pcs.heading_ratio[pat.a_piece], a_data)
         # cost blocks H (N, 2, 6, 6) and linear term (N, 2, 6)
         H = np.zeros((n, 2, NC, NC))
         H += (cfg.w_jerk * derivative_sq_hessian(DEG, 3))[None, None] / T[:, None, None, None] ** 3
@@ -303,8 +322,10 @@ class BezierQp:
         per[:, 1, 1, NC:NC + DEG] = pcs.d_dot_max[:, None]
         per[:, 0, 0, NC + DEG:], per[:, 0, 1, NC + DEG:] = cfg.a_min, cfg.a_max
         per[:, 1, 0, NC + DEG:], per[:, 1, 1, NC + DEG:] = -cfg.d_acc_max, cfg.d_acc_max
-        lo[pat.n_eq:] = per[:, :, 0].reshape(-1)
-        hi[pat.n_eq:] = per[:, :, 1].reshape(-1)
+        n_box = pat.n_eq + per[:, :, 0].size
+        lo[pat.n_eq:n_box] = per[:, :, 0].reshape(-1)
+        hi[pat.n_eq:n_box] = per[:, :, 1].reshape(-1)
+        lo[n_box:], hi[n_box:] = -np.inf, 0.0
         return p_data, q, a_data, lo, hi, H
 
     def problem(self, pcs: Pieces, start: np.ndarray, ref_t: np.ndarray, ref_s: np.ndarray,
