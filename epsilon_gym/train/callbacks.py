@@ -37,7 +37,7 @@ class TqdmCallback(BaseCallback):
 
 class AtomicCheckpointCallback(CheckpointCallback):
     """``CheckpointCallback`` whose files appear only complete (temp file + ``os.replace``);
-    keeps the newest ``keep`` checkpoints. Off-policy replay buffers are saved before the model
+    keeps the newest ``keep`` checkpoints (all if ``keep <= 0``). Off-policy replay buffers are saved before the model
     zip, so a model zip always has its buffer."""
 
     def __init__(self, save_freq: int, save_path: str, keep: int = 3) -> None:

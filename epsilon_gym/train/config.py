@@ -18,8 +18,8 @@ from typing import Any
 import yaml
 
 ALGOS = ("bc", "dagger", "ppo", "dqn", "sac")
-RL_WRAPPER_KEYS = {"n_timesteps", "n_envs", "vec_env", "checkpoint_freq", "env_config",
-                   "freeze_policy_steps"}
+RL_WRAPPER_KEYS = {"n_timesteps", "n_envs", "vec_env", "checkpoint_freq", "keep_checkpoints",
+                   "env_config", "freeze_policy_steps"}
 MERGED_KEYS = {"env_config", "policy_kwargs", "bc"}
 
 

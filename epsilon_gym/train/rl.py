@@ -1,7 +1,8 @@
 """PPO, DQN and SAC through stable-baselines3, with YAML hyperparameters (``config.resolve``).
 
 Output folder ``OUT``: ``config.yml`` (resolved), ``tb/`` (TensorBoard), ``checkpoints/``
-(``model_<steps>_steps.zip``, atomic, newest 3 kept; replay buffer for DQN/SAC),
+(``model_<steps>_steps.zip``, atomic, newest ``keep_checkpoints`` kept (0: all); newest replay
+buffer for DQN/SAC),
 ``episodes.jsonl`` (one line per training episode), ``model.zip`` + ``model.json`` (final model
 and its sidecar), ``metrics.json``. ``resume=True`` continues from the newest checkpoint up to
 ``n_timesteps``. ``init_from`` (PPO only) copies a BC model's policy weights into the new model.
@@ -148,7 +149,8 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
                 load_init_policy(model, init_from, env_id)
         save_every = max(int(cfg.get("checkpoint_freq", 10_000)) // n_envs, 1)
         callbacks = [TqdmCallback(total, disable=not progress),
-                     AtomicCheckpointCallback(save_every, str(ckpt_dir)),
+                     AtomicCheckpointCallback(save_every, str(ckpt_dir),
+                                              keep=int(cfg.get("keep_checkpoints", 3))),
                      EpisodeLogCallback(out / "episodes.jsonl")]
         if int(cfg.get("freeze_policy_steps") or 0) > 0:
             callbacks.append(FreezePolicyCallback(int(cfg["freeze_policy_steps"])))

@@ -5,6 +5,7 @@ default:
   n_envs: 2
   vec_env: subproc
   checkpoint_freq: 10000
+  keep_checkpoints: 3
   env_config: {}
   learning_rate: 5.0e-4
   buffer_size: 50000

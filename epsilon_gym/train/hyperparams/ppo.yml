@@ -1,7 +1,8 @@
 # PPO hyperparameters, rl-zoo3 style: a `default` section, then per-env-id sections that
 # override it. Keys: n_timesteps, n_envs, vec_env (subproc|dummy), checkpoint_freq (env steps),
 # env_config (gym.make config), freeze_policy_steps (BC hand-off: train only the value head
-# for the first N steps); every other key goes to stable_baselines3.PPO(...).
+# for the first N steps), keep_checkpoints (how many of the newest to keep; 0 = all); every
+# other key goes to stable_baselines3.PPO(...).
 # learning_rate may be "lin_<value>" (linear decay to 0). policy_kwargs.activation_fn: relu|tanh.
 default:
   policy: MlpPolicy
@@ -9,6 +10,7 @@ default:
   n_envs: 2
   vec_env: subproc
   checkpoint_freq: 10000
+  keep_checkpoints: 3
   env_config: {}
   freeze_policy_steps: 0
   learning_rate: 3.0e-4

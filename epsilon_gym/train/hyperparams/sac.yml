@@ -5,6 +5,7 @@ default:
   n_envs: 2
   vec_env: subproc
   checkpoint_freq: 10000
+  keep_checkpoints: 3
   env_config:
     action: {type: continuous}
   learning_rate: 3.0e-4
