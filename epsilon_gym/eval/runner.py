@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
 import random
 import sys
 import time
@@ -124,8 +123,6 @@ def _run(spec: EpisodeSpec) -> dict:
 
     _seed_globals(spec.seed)
     recording = spec.video_path is not None
-    if recording:  # off-screen rgb_array rendering needs no display (silences SDL's warnings)
-        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     env = make_env(spec.env_id, spec.config, "rgb_array" if recording else None)
     agent = _get_agent(spec.agent)
     frames: list = []

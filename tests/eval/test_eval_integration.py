@@ -51,3 +51,14 @@ def test_sb3_agent_on_the_real_env(tmp_path):
     assert row["agent"] == agent and row["episodes"] == 2
     with pytest.raises(ValueError, match="no model file"):
         evaluate(["sb3:/nonexistent/model.zip"], [(ENV, [0], {})], tmp_path / "bad")
+
+
+def test_video_of_a_real_episode_is_not_blank(tmp_path):
+    import imageio.v2 as imageio
+
+    evaluate(["eval-fake"], [(ENV, [3], {"duration": 2})], tmp_path, workers=1, video=1,
+             video_format="gif", imports=("eval_fake_env",), progress=False, plots=False, reps=50)
+    (path,) = (tmp_path / "videos").iterdir()
+    frames = imageio.mimread(path)
+    assert len(frames) == 5 and all(f[..., :3].mean() > 20 for f in frames)  # 2 s at 2 Hz + reset
+    assert tuple(frames[0][0, 0, :3]) == (255, 0, 0)  # the agent's overlay
