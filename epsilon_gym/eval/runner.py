@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..agents.base import with_agent_config
 from .metrics import episode_metrics
 from .store import EpisodeStore, Key, canonical_config, config_hash, record_key
 
@@ -123,8 +124,8 @@ def _run(spec: EpisodeSpec) -> dict:
 
     _seed_globals(spec.seed)
     recording = spec.video_path is not None
-    env = make_env(spec.env_id, spec.config, "rgb_array" if recording else None)
     agent = _get_agent(spec.agent)
+    env = make_env(spec.env_id, with_agent_config(agent, spec.config), "rgb_array" if recording else None)
     frames: list = []
     start = time.perf_counter()
     try:
