@@ -13,6 +13,7 @@ import numpy as np
 import epsilon_gym
 
 from .agents import available_agents, make_agent
+from .agents.base import with_agent_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,8 +30,7 @@ def run(env_id: str, agent_name: str, seed: int, duration: float, config: dict, 
     if env_id not in epsilon_gym.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; available: {', '.join(epsilon_gym.ENV_IDS)}")
     agent = make_agent(agent_name)
-    needs_continuous = agent_name == "eudm+ssc"
-    cfg = {"duration": duration, **({"action": {"type": "continuous"}} if needs_continuous else {}), **config}
+    cfg = with_agent_config(agent, {"duration": duration, **config})
     env = gym.make(env_id, config=cfg, render_mode="rgb_array" if out else None)
     obs, info = env.reset(seed=seed)
     agent.reset(env, seed=seed)

@@ -18,8 +18,10 @@ import gymnasium as gym
 class Agent(Protocol):
     """A driving policy. ``reset`` is called after each ``env.reset``; ``act`` returns an action
     in ``env.action_space``. Agents may read ``env.unwrapped.perceive()`` (experts) or only the
-    observation (learners). ``last_info`` (optional dict) exposes per-decision diagnostics
-    (e.g. a planner's ``Decision``) for overlays and metrics."""
+    observation (learners). Optional attributes: ``last_info`` (dict of per-decision
+    diagnostics, e.g. a planner's ``Decision``), ``env_config`` (env config the agent needs,
+    e.g. ``{"action": {"type": "continuous"}}``, merged under the user's config by the runners,
+    see ``with_agent_config``) and ``render_overlay(frame, env) -> frame``."""
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None: ...
 
@@ -53,6 +55,11 @@ def _resolve(factory: str | Callable[..., Agent]) -> Callable[..., Agent]:
         return factory
     module, attr = factory.split(":")
     return getattr(importlib.import_module(module), attr)
+
+
+def with_agent_config(agent: Agent, config: dict | None) -> dict:
+    """The env config to run ``agent`` with: its ``env_config`` (if any) updated by ``config``."""
+    return {**dict(getattr(agent, "env_config", None) or {}), **dict(config or {})}
 
 
 def make_agent(name: str, **kwargs: Any) -> Agent:
