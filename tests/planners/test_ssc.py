@@ -214,3 +214,14 @@ def test_random_scenes_never_raise_and_keep_the_invariants():
         assert np.all(np.isfinite(tr.x + tr.y + tr.heading + tr.speed + tr.accel + tr.curvature))
         assert tr.x[0] == pytest.approx(scene.ego.x, abs=1e-3) and tr.y[0] == pytest.approx(scene.ego.y, abs=1e-3)
     assert failures <= 3
+
+
+def test_seed_through_a_margin_becomes_a_lateral_nudge():
+    """A slower car ahead in the next lane, leaning 1.7 m toward the ego's lane: passing it on
+    the lane-centre seed violates SSC's margins, so the seeds are moved sideways and the
+    trajectory passes it with a small nudge."""
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(2, 115.0, 15.0, 1.7)])
+    res = SscPlanner().plan(scene, make_decision(scene, v_des=20.0))
+    assert res.ok and "moved sideways" in res.message
+    d = res.trajectory.meta["frenet"]["d"]
+    assert 0.15 < d.max() < 1.0  # nudged left, away from the car on the right

@@ -90,11 +90,70 @@ def bench_eudm_ssc(scenes: list[Scene], repeats: int = 3, eudm_config=None,
                          "failure_rate": float(failed / max(len(scenes), 1))}}
 
 
-if __name__ == "__main__":  # python -m epsilon_gym.planners.ssc.bench [n_scenes]
+def bench_ssc_sequence(scenes_and_decisions: list[tuple[Scene, Decision]],
+                       config: SscConfig | None = None) -> dict:
+    """The same statistics for one planner fed the pairs in order, as in closed loop (solver
+    re-use and warm start from the previous cycle): {"ssc_closed_loop": {...}}."""
+    planner = SscPlanner(config)
+    total, cpu, qp, iters = [], [], [], []
+    failed = 0
+    for scene, decision in scenes_and_decisions:
+        c0 = time.process_time()
+        res = planner.plan(scene, decision)
+        cpu.append(1e3 * (time.process_time() - c0))
+        total.append(res.timing_ms["total"])
+        qp.append(res.timing_ms["qp"])
+        iters.append(res.iterations)
+        failed += int(not res.ok)
+    med, p95 = _stats(total)
+    return {"ssc_closed_loop": {"median_ms": med, "p95_ms": p95, "cpu_median_ms": _stats(cpu)[0],
+                                "qp_median_ms": _stats(qp)[0], "osqp_iterations_median": _stats(iters)[0],
+                                "osqp_iterations_p95": _stats(iters)[1],
+                                "failure_rate": failed / max(len(scenes_and_decisions), 1)}}
+
+
+def record_pairs(env_id: str, episodes: int = 3, duration: float = 30.0, seed: int = 0) -> list:
+    """(scene, decision) pairs recorded by running the ``eudm+ssc`` agent in ``env_id``."""
+    import gymnasium as gym
+
+    import epsilon_gym  # noqa: F401  (registers the envs)
+    from epsilon_gym.agents.eudm_ssc import EudmSscAgent
+
+    pairs = []
+    for k in range(episodes):
+        env = gym.make(env_id, config={"action": {"type": "continuous"}, "duration": duration})
+        agent = EudmSscAgent()
+        obs, info = env.reset(seed=seed + k)
+        agent.reset(env, seed + k)
+        done = False
+        while not done:
+            action = agent.act(obs, info)
+            if agent.last_info.get("decision") is not None:
+                pairs.append((env.unwrapped.perceive(), agent.last_info["decision"]))
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        env.close()
+    return pairs
+
+
+if __name__ == "__main__":
+    # python -m epsilon_gym.planners.ssc.bench [--env ID --episodes N | --random N]
+    import argparse
     import json
-    import sys
 
     from .testing import random_scenes
 
-    pairs = random_scenes(int(sys.argv[1]) if len(sys.argv) > 1 else 100, seed=0)
-    print(json.dumps(bench_ssc(pairs, repeats=3), indent=2))
+    ap = argparse.ArgumentParser(description="SSC latency on recorded or synthetic scenes")
+    ap.add_argument("--env", action="append", help="record scenes from this env id (repeatable)")
+    ap.add_argument("--episodes", type=int, default=3)
+    ap.add_argument("--random", type=int, default=100, help="synthetic scenes when no --env")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    if args.env:
+        pairs = [p for e in args.env for p in record_pairs(e, args.episodes)]
+    else:
+        pairs = random_scenes(args.random, seed=0)
+    out = bench_ssc(pairs, repeats=args.repeats)
+    if args.env:
+        out.update(bench_ssc_sequence(pairs))
+    print(json.dumps(out, indent=2))

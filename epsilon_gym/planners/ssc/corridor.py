@@ -9,7 +9,10 @@ T^-6, which is what makes OSQP crawl on 0.2 s pieces). It is then inflated round
 longitudinal reachability caps; while the seed moves laterally (a lane change) it first grows
 in d alone by up to a lane width, so that the cube keeps lateral room rather than reaching far
 ahead along the target lane only. The next cube starts from seed i+m, so consecutive cubes touch
-in time and share that seed in space. Neighbours that overlap by less than a
+in time and share that seed in space. A seed whose box from the previous one is blocked is
+first moved sideways by up to ``seed_shift_max`` (nearest free position): the behaviour
+planner's margins are not SSC's, and a seed passing 0.3 m too close to a merging car should
+become a small lateral nudge, not a failure (the QP still tracks the original seed). Neighbours that overlap by less than a
 margin are then relaxed toward each other where the grid allows. Since the grid is the ego
 reference point's configuration space (see ``grid.py``), a free cube is safe for the footprint.
 
@@ -48,6 +51,7 @@ class CorridorConfig:
     d_dot_min: float = 0.3
     min_horizon: float = 3.0
     min_last_piece: float = 0.6
+    seed_shift_max: float = 1.0
     lateral_motion: float = 0.2
     lateral_room: float = 4.0
 
@@ -73,9 +77,13 @@ class Cube:
 
 @dataclass
 class CorridorResult:
+    """The cubes, or a failure reason; whether the horizon was truncated; how many seeds were
+    moved sideways out of blocked cells."""
+
     cubes: list[Cube]
     failure: str | None = None
     truncated: bool = False
+    repaired: int = 0
 
 
 def _count(sat: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> int:
@@ -189,6 +197,34 @@ def _relax(grid: SdtGrid, cubes: list[list[int]], margin_s: int, margin_d: int) 
                     c[slot] += sign * lo
 
 
+def _repair_seed(grid: SdtGrid, si: np.ndarray, di: np.ndarray, i: int, cfg: CorridorConfig,
+                 prev_box: list[int] | None) -> bool:
+    """Move seed i+1 sideways (in place, nearest first, at most ``seed_shift_max``) so that the
+    box from seed i to it is free in layer i; if that fails, move seeds i and i+1 together,
+    provided seed i stays inside the previous cube ``prev_box``. False if neither works."""
+    n_d = grid.occ.shape[2]
+    sat = grid.sat(i)
+    a, b = int(min(si[i], si[i + 1])), int(max(si[i], si[i + 1]))
+    if a < 0 or b >= grid.occ.shape[1]:
+        return False
+    d0, d1 = int(di[i]), int(di[i + 1])
+    for both in (False, True):
+        if both and prev_box is None:
+            break
+        for m in range(1, int(round(cfg.seed_shift_max / grid.d_res)) + 1):
+            for sign in (1, -1):
+                j1 = d1 + sign * m
+                j0 = d0 + sign * m if both else d0
+                if not (0 <= j1 < n_d and 0 <= j0 < n_d):
+                    continue
+                if both and not (prev_box[2] <= j0 <= prev_box[3]):
+                    continue
+                if _count(sat, a, b, min(j0, j1), max(j0, j1)) == 0:
+                    di[i], di[i + 1] = j0, j1
+                    return True
+    return False
+
+
 def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_limit: np.ndarray,
                    v0: float, cfg: CorridorConfig = CorridorConfig()) -> CorridorResult:
     """Cubes along ``seeds`` (K+1, 2) = (s, d) at t_k = k * grid.t_res.
@@ -201,7 +237,8 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
     n_layers, n_s, n_d = grid.occ.shape
     n_seeds = min(len(seeds), n_layers + 1)
     si = grid.s_cell(seeds[:n_seeds, 0])
-    di = grid.d_cell(seeds[:n_seeds, 1])
+    di = grid.d_cell(seeds[:n_seeds, 1]).copy()
+    repaired = 0
     dt = grid.t_res
     s0 = float(seeds[0, 0])
     v_top = max(float(np.max(v_limit)), v0)
@@ -222,6 +259,10 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
             if not grid.box_free(i, i + m, *b):
                 break
             m_best, box = m, list(b)
+        if m_best == 0 and what == "is blocked" and repaired < n_seeds \
+                and _repair_seed(grid, si, di, i, cfg, boxes[-1] if boxes else None):
+            repaired += 1
+            continue  # retry from seed i with seed i+1 moved sideways
         if m_best == 0:
             if i > 0 and i * dt >= cfg.min_horizon:
                 truncated = True
@@ -260,4 +301,4 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
             d_lo=grid.d_origin + j0 * grid.d_res, d_hi=grid.d_origin + (j1 + 1) * grid.d_res,
             v_max=max(float(v_limit[a]), v_floor + 0.1), d_dot_max=d_dot,
             cells=(i0, i1, j0, j1, k0, k1), seeds=(a, b)))
-    return CorridorResult(cubes, None, truncated)
+    return CorridorResult(cubes, None, truncated, repaired)

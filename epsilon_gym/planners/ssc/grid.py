@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import maximum_filter1d
 
-from ...traffic.frenet import to_cartesian, to_frenet
+from ...traffic.frenet import lane_heading, to_cartesian, to_frenet
 from ...traffic.road import Lane, RoadGeometry
 from ...traffic.scene import Scene
 
@@ -57,6 +57,7 @@ class GridConfig:
     margin_d: float = 0.15
     heading_allowance: float = 0.08
     static_margin_d: float = 0.1
+    cv_lateral_time: float = 1.0
 
 
 @dataclass
@@ -160,11 +161,12 @@ def _interp_rows(t_src: np.ndarray, v: np.ndarray, t_dst: np.ndarray) -> np.ndar
     return v[k] * (1.0 - w) + v[k + 1] * w
 
 
-def agent_states_at(scene: Scene, agents: dict, t_agents: np.ndarray, t: np.ndarray) -> dict:
+def agent_states_at(scene: Scene, agents: dict, t_agents: np.ndarray, t: np.ndarray,
+                    ref: Lane | None = None, lateral_time: float = 1.0) -> dict:
     """Every perceived vehicle's (x, y, heading) at relative times t (J,): the behaviour planner's
     rollout for the vehicles it simulated (``agents``, sampled at ``t_agents``; the perceived
-    state fills t = 0), constant-velocity prediction for the others. Arrays (J, M'), plus
-    length and width (M',)."""
+    state fills t = 0); for the others constant speed along their heading for ``lateral_time``
+    [s], then parallel to lane ``ref``. Arrays (J, M'), plus length and width (M',)."""
     ids_dec = np.asarray(agents.get("ids", np.zeros(0)), dtype=np.int64)
     out = {k: [] for k in ("x", "y", "heading")}
     lengths, widths = [], []
@@ -187,11 +189,20 @@ def agent_states_at(scene: Scene, agents: dict, t_agents: np.ndarray, t: np.ndar
         widths.append(np.broadcast_to(np.asarray(agents.get("width", 2.0), float), ids_dec.shape))
     rest = ~np.isin(scene.ids, ids_dec)
     if np.any(rest):
+        # constant speed: along the heading for ``lateral_time``, then parallel to the lane
+        # (a merging car's lateral motion does not go on forever)
         tt = t[:, None]
+        t1 = np.minimum(tt, lateral_time)
         v, h = scene.speed[rest], scene.heading[rest]
-        out["x"].append(scene.x[rest] + v * np.cos(h) * tt)
-        out["y"].append(scene.y[rest] + v * np.sin(h) * tt)
-        out["heading"].append(np.broadcast_to(h, (len(t), len(h))))
+        if ref is not None:
+            s_r, _ = to_frenet(ref, scene.x[rest] + v * np.cos(h) * lateral_time,
+                               scene.y[rest] + v * np.sin(h) * lateral_time)
+            h_lane = lane_heading(ref, s_r)
+        else:
+            h_lane = h
+        out["x"].append(scene.x[rest] + v * (np.cos(h) * t1 + np.cos(h_lane) * (tt - t1)))
+        out["y"].append(scene.y[rest] + v * (np.sin(h) * t1 + np.sin(h_lane) * (tt - t1)))
+        out["heading"].append(np.where(tt <= lateral_time, h, h_lane))
         lengths.append(scene.length[rest])
         widths.append(scene.width[rest])
     if not lengths:
@@ -226,7 +237,7 @@ def _rasterise(lo: np.ndarray, hi: np.ndarray, origin: float, res: float, n: int
 
 def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_ego: float,
                s_far: float, n_layers: int, cfg: GridConfig = GridConfig(),
-               d_ego: float = 0.0, ignore_followers: bool = False,
+               d_ego: float = 0.0, ignore_followers: bool = False, ignore_behind: bool = False,
                d_seeds: tuple[float, float] | None = None) -> SdtGrid:
     """Render the s-d-t grid for ``n_layers`` layers of ``cfg.t_res`` from the scene time.
 
@@ -234,6 +245,8 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
     and its relative sample times [s]; ``s_ego`` [m] the ego's s on lane ``ref_id``;
     ``s_far`` [m] the farthest s the seeds reach (sets the grid's s extent); ``d_ego`` [m] the
     ego's d (to tell its followers); ``ignore_followers`` leaves them out altogether;
+    ``ignore_behind`` leaves out every vehicle behind the ego and keeps the ego inside the
+    reference lane's band (the lane-keeping retry);
     ``d_seeds`` [m] the seeds' (min, max) d: the grid spans ``d_seed_margin`` beyond them.
     """
     road = scene.road
@@ -259,6 +272,8 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
     # Static part: outside every lane band, dilated by the ego half-extents.
     band = valid[:, :, None] & (np.abs(d_c[None, None] - off[:, :, None]) <= 0.5 * widths[:, None, None] + 1e-6)
     static = ~band.any(axis=0)
+    if ignore_behind:
+        static |= np.abs(d_c - 0.0)[None, :] > 0.5 * ref.width
     nd = int(np.ceil((hd + cfg.static_margin_d) / cfg.d_res))
     ns = int(np.ceil(hs / cfg.s_res))
     if nd > 0:
@@ -268,7 +283,7 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
 
     # Dynamic part: agent boxes at the layer boundaries, swept over each layer, dilated.
     t_b = cfg.t_res * np.arange(n_layers + 1)
-    st = agent_states_at(scene, agents, np.asarray(t_agents, float), t_b)
+    st = agent_states_at(scene, agents, np.asarray(t_agents, float), t_b, ref, cfg.cv_lateral_time)
     occ = None
     if st["length"].size:
         s_lo, s_hi, d_lo, d_hi = footprint_boxes(ref, st)
@@ -284,7 +299,9 @@ def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_
         s_hi = np.where(follow, s_hi[:-1], np.maximum(s_hi[:-1], s_hi[1:])) + es
         d_lo = np.minimum(d_lo[:-1], d_lo[1:]) - ed
         d_hi = np.maximum(d_hi[:-1], d_hi[1:]) + ed
-        if ignore_followers:
+        if ignore_behind:
+            follow = s_hi[0] < s_ego - 0.5 * scene.ego.length
+        if ignore_followers or ignore_behind:
             s_lo = np.where(follow, np.inf, s_lo)
         in_s = _rasterise(s_lo, s_hi, s_origin, cfg.s_res, n_s)  # (T, M, S)
         in_d = _rasterise(d_lo, d_hi, d_origin, cfg.d_res, n_d)  # (T, M, D)

@@ -7,7 +7,8 @@ carries no lateral acceleration); replanning from the measured state keeps the l
 with a real tracker (EPSILON replans from the previous trajectory, which assumes perfect
 tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on a scene.
 When the corridor is blocked, it is rebuilt once without the ego's followers (vehicles behind it
-in its lane: keeping that gap is their duty) before the failure is reported.
+in its lane: keeping that gap is their duty; when the decision keeps the lane, every vehicle
+behind, with the corridor held inside the lane) before the failure is reported.
 
 OSQP (1.1.3). What made it converge (measured on recorded and synthetic scenes, ``bench.py``):
 (1) the QP is solved for the *deviation* from a C2 quintic-Hermite nominal through the seed
@@ -133,17 +134,21 @@ class SscPlanner:
         timing["corridor"] = 1e3 * (t2 - t1)
         note = ""
         if cor.failure is not None:
-            # The gap behind is the followers' to keep: retry without them before giving up.
+            # The gap behind is the followers' to keep: retry without them before giving up
+            # (when keeping the lane: without every vehicle behind, inside the lane's band).
+            keep = ref_id == scene.ego.lane
             grid2 = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
                                float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
-                               ignore_followers=True,
+                               ignore_followers=True, ignore_behind=keep,
                                d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
             cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
             timing["corridor"] = 1e3 * (time.perf_counter() - t1)
             if cor2.failure is not None:
                 return self._fail(SscFailure.INFEASIBLE_CORRIDOR, cor.failure, timing, t_start, grid=grid)
-            grid, cor, note = grid2, cor2, "followers ignored"
+            grid, cor, note = grid2, cor2, "vehicles behind ignored" if keep else "followers ignored"
         cubes = cor.cubes
+        if cor.repaired:
+            note = f"{note}; {cor.repaired} seeds moved sideways" if note else f"{cor.repaired} seeds moved sideways"
 
         pcs, qstart = self._pieces(cubes, start)
         k_ref = np.arange(1, cubes[-1].seeds[1] + 1)

@@ -18,16 +18,17 @@ from ..decision import Decision
 
 def make_scene(road: RoadGeometry | None = None, ego_lane: int = 1, ego_s: float = 100.0,
                ego_speed: float = 25.0, ego_accel: float = 0.0, ego_d: float = 0.0,
-               agents: list[tuple[int, float, float]] = (), time: float = 0.0,
+               agents: list[tuple] = (), time: float = 0.0,
                position_std: float = 0.0, speed_limit: float | None = None) -> Scene:
-    """Scene with the ego at (lane, s [m], d [m]) and ``agents`` = [(lane, s [m], speed [m/s])],
-    all heading along their lanes."""
+    """Scene with the ego at (lane, s [m], d [m]) and ``agents`` = [(lane, s [m], speed [m/s])
+    or (lane, s, speed, d [m])], all heading along their lanes (d left-positive)."""
     road = road or straight_highway(4)
     lane = road.lanes[ego_lane]
     ex, ey, eh = (float(a) for a in to_cartesian(lane, ego_s, ego_d))
     xs, ys, hs, vs = [], [], [], []
-    for ln, s, v in agents:
-        x, y, h = to_cartesian(road.lanes[ln], s, 0.0)
+    for ag in agents:
+        ln, s, v = ag[:3]
+        x, y, h = to_cartesian(road.lanes[ln], s, ag[3] if len(ag) > 3 else 0.0)
         xs.append(float(x))
         ys.append(float(y))
         hs.append(float(h))
