@@ -31,6 +31,8 @@ class EudmSscAgent:
     """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
     ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back."""
 
+    env_config = {"action": {"type": "continuous"}}  # merged by the runners (with_agent_config)
+
     def __init__(self, eudm_config: Any = None, ssc_config: SscConfig | None = None,
                  tracker_config: TrackerConfig | None = None,
                  fallback_config: FallbackConfig | None = None, strict: bool = False) -> None:
@@ -49,6 +51,10 @@ class EudmSscAgent:
     def reset(self, env, seed: int | None = None) -> None:
         from ..planners.eudm import EudmPlanner  # written in parallel; imported lazily
 
+        action = env.unwrapped.config.get("action", {})
+        if isinstance(action, dict) and action.get("type", "continuous") != "continuous":
+            raise ValueError(f"eudm+ssc drives the 'continuous' action type, the env has "
+                             f"{action.get('type')!r}: make it with config={self.env_config}")
         self.env = env
         self.eudm = EudmPlanner(self.eudm_config)
         self.ssc = SscPlanner(self.ssc_config)
