@@ -138,7 +138,7 @@ def test_bad_input_and_qp_failure_are_typed():
     assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=es)).failure is SscFailure.BAD_INPUT
     short = {k: v[:1] for k, v in dec.ego_states.items()}
     assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=short)).failure is SscFailure.BAD_INPUT
-    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9))
+    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9), emergency_qp=None)
     res = SscPlanner(starved).plan(scene, make_decision(scene, target_lane=0))
     assert res.failure is SscFailure.QP_FAILED and res.status and res.cubes
 

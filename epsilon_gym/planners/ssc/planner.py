@@ -53,12 +53,16 @@ class SscFailure(str, Enum):
 
 @dataclass(frozen=True)
 class SscConfig:
-    """Grid, corridor and QP settings; output sampling ``sample_dt`` [s]; ``max_horizon`` [s]
-    caps the seed horizon; ``warm_start`` re-uses the previous cycle's solution."""
+    """Grid, corridor and QP settings; ``emergency_qp``: the wider dynamic bounds of a second
+    QP tried when the first fails (None: no retry; s-ddot stays within the actuator's -5);
+    output sampling ``sample_dt`` [s]; ``max_horizon`` [s] caps the seed horizon;
+    ``warm_start`` re-uses the previous cycle's solution."""
 
     grid: GridConfig = field(default_factory=GridConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
     qp: QpConfig = field(default_factory=QpConfig)
+    emergency_qp: QpConfig | None = field(default_factory=lambda: QpConfig(
+        a_max=3.0, d_acc_max=3.5, heading_ratio=0.35, refine=False))
     sample_dt: float = 0.05
     max_horizon: float = 5.0
     warm_start: bool = True
@@ -95,12 +99,14 @@ class SscPlanner:
     def __init__(self, config: SscConfig | None = None) -> None:
         self.config = config or SscConfig()
         self.qp = BezierQp(self.config.qp)
+        self._qp_emergency: BezierQp | None = None
         self._prev: dict | None = None
 
     def reset(self) -> None:
         """Forget the previous cycle (warm start, lateral acceleration) and cached solvers."""
         self._prev = None
         self.qp.reset()
+        self._qp_emergency = None
 
     def _fail(self, failure: SscFailure, msg: str, timing: dict, t_start: float, **kw) -> SscResult:
         timing["total"] = 1e3 * (time.perf_counter() - t_start)
@@ -158,6 +164,17 @@ class SscPlanner:
         warm = self._warm_start(scene, ref_id, start[0], pcs) if cfg.warm_start else None
         qres = self.qp.solve(pcs, qstart, ref_t, seeds[k_ref, 0] - start[0], seeds[k_ref, 1],
                              ref_w, warm)
+        if not qres.ok and cfg.emergency_qp is not None:
+            # e.g. an aborted lane change whose lateral velocity cannot be undone at 2 m/s^2
+            if self._qp_emergency is None:
+                self._qp_emergency = BezierQp(cfg.emergency_qp)
+            pcs_e, qstart_e = self._pieces(cubes, start, cfg.emergency_qp)
+            qres_e = self._qp_emergency.solve(pcs_e, qstart_e, ref_t, seeds[k_ref, 0] - start[0],
+                                              seeds[k_ref, 1], ref_w, warm)
+            if qres_e.ok:
+                qres_e.iterations += qres.iterations
+                qres, pcs = qres_e, pcs_e
+                note = f"{note}; emergency bounds" if note else "emergency bounds"
         t3 = time.perf_counter()
         timing["qp"] = 1e3 * (t3 - t2)
         timing["osqp_solve"] = qres.solve_ms
@@ -231,8 +248,11 @@ class SscPlanner:
         q0 = 1.0 - float(lane_curvature(ref, s0)) * d0
         sd0 = max(ego.speed * np.cos(dpsi0) / q0, 0.0)
         dd0 = ego.speed * np.sin(dpsi0)
-        sdd0 = ego.accel * np.cos(dpsi0)
-        ddd0 = ego.accel * np.sin(dpsi0) + self._prev_lateral_accel(scene, ref_id)
+        a_eff = ego.accel if ego.speed > 0.1 or ego.accel > 0.0 else 0.0  # braking at rest does nothing
+        sdd0 = a_eff * np.cos(dpsi0)
+        # lateral acceleration (the previous plan's), faded out toward standstill, where the
+        # heading bound |d'| <= ratio s' leaves no room for it
+        ddd0 = (a_eff * np.sin(dpsi0) + self._prev_lateral_accel(scene, ref_id)) * min(1.0, sd0 / 2.0)
         ss, ds = to_frenet(ref, x, y)
         dpsi = heading_to_frenet(ref, ss, h)
         sds = v * np.cos(dpsi) / np.maximum(1.0 - lane_curvature(ref, ss) * ds, 1e-3)
@@ -258,9 +278,10 @@ class SscPlanner:
             return 0.0
         return float(evaluate(p["x"], p["t_lo"], p["T"], np.array([tau]), 2)[2, 1, 0])
 
-    def _pieces(self, cubes: list[Cube], start: np.ndarray) -> tuple[Pieces, np.ndarray]:
+    def _pieces(self, cubes: list[Cube], start: np.ndarray,
+                qc: QpConfig | None = None) -> tuple[Pieces, np.ndarray]:
         """QP pieces (local s) and a start state clipped into what the first piece allows."""
-        qc = self.config.qp
+        qc = qc or self.config.qp
         s0 = start[0]
         pcs = Pieces(
             t_lo=np.array([c.t_lo for c in cubes]), T=np.array([c.t_hi - c.t_lo for c in cubes]),

@@ -67,6 +67,7 @@ class QpConfig:
     adaptive_rho_interval: int = 0
     check_termination: int = 10
     check_dualgap: bool = False
+    refine: bool = True
     row_scaling: bool = True
 
 
@@ -381,28 +382,42 @@ class BezierQp:
             return QpResult(ok=False, x=None, status=f"osqp error: {exc}", status_val=-1, iterations=0,
                             setup_ms=1e3 * (time.perf_counter() - t0), solve_ms=0.0,
                             max_violation=float("inf"))
+        within, viol = self._check(pr, n, res.x)
+        iterations = int(res.info.iter)
+        good = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
+                osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+        if not within and res.info.status_val in good[:2] and cfg.refine:
+            # OSQP's relative tolerance can accept a point whose physical violation is too large
+            # (large deviations in short pieces): continue from it with 10x tighter tolerances.
+            solver.update_settings(eps_abs=0.1 * cfg.eps_abs, eps_rel=0.1 * cfg.eps_rel)
+            res = solver.solve(raise_error=False)
+            solver.update_settings(eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel)
+            iterations += int(res.info.iter)
+            within, viol = self._check(pr, n, res.x)
+            t2 = time.perf_counter()
         info = res.info
-        delta = res.x
-        viol = np.inf
-        if delta is not None and np.all(np.isfinite(delta)):
-            ax = np.bincount(pat.a_rows, weights=pr["A"] * delta[pat.a_cols], minlength=pat.n_rows)
-            r = pr["row_scale"]
-            v = np.maximum(np.maximum((pr["l"] - ax) / r, (ax - pr["u"]) / r), 0.0)  # SI units
-            kind = _row_kinds(n)
-            within = (v[kind == 0].max() <= cfg.accept_equality and v[kind == 1].max() <= cfg.accept_position
-                      and v[kind == 2].max() <= cfg.accept_dynamic)
-            viol = float(v.max()) if within else float("inf") if not np.all(np.isfinite(v)) else float(v.max())
-        else:
-            within = False
-        good = info.status_val in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE,
-                                   osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-        ok = bool(good and within)
+        ok = bool(info.status_val in good and within)
         if not ok:  # a failed solve leaves a poor iterate: do not warm start from it
             self._solvers.pop(n, None)
-        x = delta.reshape(n, 2, NC) + x_nom if ok else None
+        x = res.x.reshape(n, 2, NC) + x_nom if ok else None
         return QpResult(ok=ok, x=x, status=str(info.status), status_val=int(info.status_val),
-                        iterations=int(info.iter), setup_ms=1e3 * (t1 - t0), solve_ms=1e3 * (t2 - t1),
+                        iterations=iterations, setup_ms=1e3 * (t1 - t0), solve_ms=1e3 * (t2 - t1),
                         max_violation=viol, obj=float(info.obj_val), reused=reused)
+
+    def _check(self, pr: dict, n: int, delta: np.ndarray | None) -> tuple[bool, float]:
+        """Whether the point meets the physical tolerances per row type, and its largest
+        violation [SI units]."""
+        cfg = self.cfg
+        if delta is None or not np.all(np.isfinite(delta)):
+            return False, float("inf")
+        pat = pr["pattern"]
+        ax = np.bincount(pat.a_rows, weights=pr["A"] * delta[pat.a_cols], minlength=pat.n_rows)
+        r = pr["row_scale"]
+        v = np.maximum(np.maximum((pr["l"] - ax) / r, (ax - pr["u"]) / r), 0.0)  # SI units
+        kind = _row_kinds(n)
+        within = bool(v[kind == 0].max() <= cfg.accept_equality and v[kind == 1].max() <= cfg.accept_position
+                      and v[kind == 2].max() <= cfg.accept_dynamic)
+        return within, float(v.max())
 
     def osqp_settings(self) -> dict:
         """Keyword settings passed to ``OSQP.setup``."""
