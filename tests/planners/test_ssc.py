@@ -225,3 +225,12 @@ def test_seed_through_a_margin_becomes_a_lateral_nudge():
     assert res.ok and "moved sideways" in res.message
     d = res.trajectory.meta["frenet"]["d"]
     assert 0.15 < d.max() < 1.0  # nudged left, away from the car on the right
+
+
+def test_blocked_lane_change_falls_back_to_lane_keeping():
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(0, 101.0, 20.0)])
+    res = SscPlanner().plan(scene, make_decision(scene, target_lane=0))  # a car alongside
+    assert res.ok and res.message.startswith("lane keeping instead")
+    assert np.all(np.abs(res.trajectory.y - 4.0) < 0.3) and res.trajectory.meta["ref_lane"] == 1
+    strict = SscPlanner(SscConfig(lane_keeping_retry=False)).plan(scene, make_decision(scene, target_lane=0))
+    assert not strict.ok and strict.failure in (SscFailure.INFEASIBLE_CORRIDOR, SscFailure.QP_FAILED)

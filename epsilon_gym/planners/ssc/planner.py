@@ -32,7 +32,7 @@ from enum import Enum
 
 import numpy as np
 
-from ...traffic.frenet import heading_to_frenet, lane_curvature, to_frenet
+from ...traffic.frenet import heading_to_frenet, lane_curvature, to_cartesian, to_frenet
 from ...traffic.scene import Scene, Trajectory
 from ..decision import Decision
 from .bezier import bernstein_basis
@@ -56,7 +56,8 @@ class SscConfig:
     """Grid, corridor and QP settings; ``emergency_qp``: the wider dynamic bounds of a second
     QP tried when the first fails (None: no retry; s-ddot stays within the actuator's -5);
     output sampling ``sample_dt`` [s]; ``max_horizon`` [s] caps the seed horizon;
-    ``warm_start`` re-uses the previous cycle's solution."""
+    ``warm_start`` re-uses the previous cycle's solution; ``lane_keeping_retry`` plans lane
+    keeping when a lane change fails."""
 
     grid: GridConfig = field(default_factory=GridConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
@@ -66,6 +67,7 @@ class SscConfig:
     sample_dt: float = 0.05
     max_horizon: float = 5.0
     warm_start: bool = True
+    lane_keeping_retry: bool = True
 
 
 @dataclass
@@ -114,7 +116,30 @@ class SscPlanner:
                          kw.pop("iterations", 0), timing, msg, **kw)
 
     def plan(self, scene: Scene, decision: Decision) -> SscResult:
-        """Plan the ego's trajectory for ``decision`` in ``scene`` (see the module docstring)."""
+        """Plan the ego's trajectory for ``decision`` in ``scene`` (see the module docstring).
+        A lane change that SSC cannot plan falls back to lane keeping with the decision's speed
+        profile (EPSILON: "the trajectory of EUDM's behaviour, else lane keeping"); the result
+        then says so in ``message`` ("lane keeping instead of ...")."""
+        res = self._plan_once(scene, decision)
+        ego_lane = scene.ego.lane
+        if res.ok or res.failure is SscFailure.BAD_INPUT or not self.config.lane_keeping_retry \
+                or decision.target_lane == ego_lane or not 0 <= ego_lane < len(scene.road):
+            return res
+        lk = lane_keeping_decision(scene, decision)
+        if lk is None:
+            return res
+        res2 = self._plan_once(scene, lk)
+        for k, v in res.timing_ms.items():
+            res2.timing_ms[k] = res2.timing_ms.get(k, 0.0) + v
+        if not res2.ok:
+            res.timing_ms = res2.timing_ms
+            return res
+        why = res.failure.value if res.failure is not None else "failure"
+        res2.message = f"lane keeping instead of the lane change ({why}: {res.message})" + (
+            f"; {res2.message}" if res2.message else "")
+        return res2
+
+    def _plan_once(self, scene: Scene, decision: Decision) -> SscResult:
         t_start = time.perf_counter()
         cfg = self.config
         timing = {"prepare": 0.0, "grid": 0.0, "corridor": 0.0, "qp": 0.0, "output": 0.0}
@@ -317,6 +342,31 @@ class SscPlanner:
         binv = np.linalg.inv(bernstein_basis(NC - 1, u))
         ctrl = np.einsum("jm,anm->naj", binv, pos.reshape(2, pcs.n, NC))
         return ctrl / pcs.T[:, None, None]
+
+
+def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0) -> Decision | None:
+    """The decision's ego rollout projected onto the ego's current lane: the same progress s(t)
+    along it, the lateral offset returning to the lane centre over ``settle`` [s] (quintic
+    smoothstep); agents unchanged. None when the rollout has no usable samples."""
+    import dataclasses
+
+    lane = scene.road.lanes[scene.ego.lane]
+    es = decision.ego_states
+    try:
+        t = _relative_times(np.asarray(es["t"], float), scene.time, decision.dt)
+        s, _ = to_frenet(lane, np.asarray(es["x"], float), np.asarray(es["y"], float))
+    except (KeyError, ValueError, TypeError):
+        return None
+    if len(t) < 2 or not np.all(np.isfinite(s)):
+        return None
+    s0, d0 = (float(a) for a in to_frenet(lane, scene.ego.x, scene.ego.y))
+    u = np.clip(t / settle, 0.0, 1.0)
+    d = d0 * (1.0 - u**3 * (10 - 15 * u + 6 * u * u))
+    x, y, h = to_cartesian(lane, s, d)
+    new = dict(es)
+    new.update(x=x, y=y, heading=h, lane=np.full(len(t), scene.ego.lane))
+    seq = [("LK", lon) for _, lon in decision.sequence] if decision.sequence else []
+    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego_states=new, sequence=seq)
 
 
 def _speed_limits(grid: SdtGrid, scene: Scene, seeds: np.ndarray) -> np.ndarray:
