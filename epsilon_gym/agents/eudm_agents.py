@@ -1,0 +1,93 @@
+"""Planner experts as agents: ``eudm``, ``eudm-nocfb``, ``eudm-oracle`` and ``mpdm``.
+
+Each replans every env step from ``env.unwrapped.perceive()`` and returns the decision's
+first semantic action (``Discrete(9)`` index); ``last_info`` holds the ``Decision`` and its
+timings. They need the env's ``semantic`` action type.
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+
+from .scripted import require_semantic
+
+
+class _PlannerAgent:
+    name = "planner"
+
+    def __init__(self, **planner_kwargs) -> None:
+        self.planner_kwargs = planner_kwargs
+        self.planner = None
+        self.env = None
+        self.last_info: dict = {}
+
+    def _make_planner(self, seed: int | None):
+        raise NotImplementedError
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        require_semantic(env, self.name)
+        self.env = env.unwrapped
+        self.planner = self._make_planner(seed)
+        self.last_info = {}
+
+    def _plan(self, scene):
+        return self.planner.plan(scene)
+
+    def act(self, observation, info: dict) -> int:
+        if self.planner is None:
+            raise RuntimeError(f"agent {self.name!r}: call reset(env, seed) before act()")
+        t0 = time.perf_counter()
+        decision = self._plan(self.env.perceive())
+        self.last_info = {"decision": decision, "timing_ms": dict(decision.timing_ms),
+                          "decision_ms": 1e3 * (time.perf_counter() - t0),
+                          "rollouts": decision.rollouts, "scenarios": len(decision.scenarios)}
+        return int(decision.action)
+
+
+class EudmAgent(_PlannerAgent):
+    """EUDM with conditional focused branching (``EudmPlanner(use_cfb=True)``)."""
+
+    name = "eudm"
+
+    def _make_planner(self, seed):
+        from ..planners.eudm import EudmPlanner
+
+        return EudmPlanner(use_cfb=True, seed=seed, **self.planner_kwargs)
+
+
+class EudmNoCfbAgent(_PlannerAgent):
+    """EUDM as released: one scenario, EPSILON's hard intention rule."""
+
+    name = "eudm-nocfb"
+
+    def _make_planner(self, seed):
+        from ..planners.eudm import EudmPlanner
+
+        return EudmPlanner(use_cfb=False, seed=seed, **self.planner_kwargs)
+
+
+class EudmOracleAgent(_PlannerAgent):
+    """EUDM on the env's true driver parameters and intentions (upper bound)."""
+
+    name = "eudm-oracle"
+
+    def _make_planner(self, seed):
+        from ..planners.eudm import EudmPlanner
+
+        return EudmPlanner(oracle=True, seed=seed, **self.planner_kwargs)
+
+    def _plan(self, scene):
+        return self.planner.plan(scene, oracle_state=self.env.oracle_state())
+
+
+class MpdmAgent(_PlannerAgent):
+    """MPDM: three lateral policies over one 4 s layer, no tree, no CFB."""
+
+    name = "mpdm"
+
+    def _make_planner(self, seed):
+        from ..planners.mpdm import MpdmPlanner
+
+        return MpdmPlanner(seed=seed, **self.planner_kwargs)

@@ -1,0 +1,200 @@
+"""Closed-loop forward simulation of every (scenario, sequence) pair at once.
+
+The key-vehicle world is tiled on the batch axis (row b = scenario * n_sequences + sequence)
+and stepped with ``traffic.sim.step``: the ego follows its sequence through the semantic ego
+controller (``traffic.ego_control.apply_semantic``, called batched at each layer start); the
+other vehicles follow IDM + pure pursuit to their scenario's intended lane (MOBIL off) and react
+to the ego and to each other by car following. Only the time steps are a Python loop.
+
+Ego lane semantics per layer (EPSILON's lane-change rewrite, with a fixed lane-change target):
+KEEP before any lane change tracks the ego's current lane; LEFT/RIGHT track the lane beside the
+lane the change started from (so a finished change simply keeps the new lane); KEEP after a
+lane change is a cancel back to that origin lane. The longitudinal action's IDM desired speed is
+fixed from the plan-start speed for the whole sequence (EPSILON's UpdateSimSetupForScenario).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ...traffic.ego_control import apply_semantic, desired_speed_for
+from ...traffic.neighbours import lane_frame
+from ...traffic.road import RoadGeometry
+from ...traffic.sim import step
+from ...traffic.state import KEEP, Traffic
+
+
+@dataclass
+class EgoPlan:
+    """The ego side of a batch of sequences: ``lat`` (Q, H) lateral actions, ``anchor`` (Q, H)
+    lane each layer's action is taken from (``target_lane_for(lat, anchor)`` is the lane
+    tracked), ``target`` (Q, H) that lane, ``lon`` (Q,) longitudinal action."""
+
+    lat: np.ndarray
+    anchor: np.ndarray
+    target: np.ndarray
+    lon: np.ndarray
+
+
+def plan_lanes(lat: np.ndarray, ego_lane: int, lc_origin: int, road: RoadGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Anchor and target lanes (Q, H) of each layer (see the module docstring).
+
+    ``ego_lane``: the ego's nearest lane now; ``lc_origin``: the lane an ongoing lane change
+    started from (== ego_lane when none is ongoing).
+    """
+    left, right = road.left_ids, road.right_ids
+    q, h = lat.shape
+    is_lc = lat != KEEP
+    started = np.cumsum(is_lc, axis=1) > 0
+    # an ongoing change (first layer L/R) started from lc_origin; a later one from ego_lane
+    origin = np.where(is_lc[:, :1], lc_origin, ego_lane) * np.ones((1, h), dtype=np.int64)
+    anchor = np.where(started, origin, ego_lane)
+    side = np.where(lat == 1, left[anchor], np.where(lat == 2, right[anchor], anchor))
+    target = np.where(side >= 0, side, anchor)
+    return anchor, target
+
+
+@dataclass
+class Rollout:
+    """Recorded states of a batch of rollouts, at the times ``t`` (T+1,) [s] from the plan
+    start (index 0 = initial state). World frame ``x, y`` [m], ``heading`` [rad], ``speed``
+    [m/s], ``accel`` [m/s^2] (applied during the step ending at that sample; 0 at t=0), all
+    (T+1, B, N); ``s``, ``d`` [m], ``dpsi`` [rad] on the RSS lane (the ego's lane at the plan
+    start); ``ego_lane`` (T+1, B) nearest lane; ``lead_gap`` [m] / ``lead_speed`` [m/s] of the
+    ego's leader on its target lane at each layer end (H, B), inf / nan if none; ``layer`` (T,)
+    layer of each step; ``n_seq`` sequences per scenario."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    s: np.ndarray
+    d: np.ndarray
+    dpsi: np.ndarray
+    ego_lane: np.ndarray
+    lead_gap: np.ndarray
+    lead_speed: np.ndarray
+    layer: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    n_seq: int
+
+
+def prefix_tree(lat: np.ndarray, lon: np.ndarray, share: bool = True) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The sequences' shared prefixes per layer: ``members[l]`` (Q,) prefix index of each
+    sequence at layer l, ``parents[l]`` (P_l,) the prefix it extends at layer l - 1
+    (``share=False``: every sequence is its own prefix)."""
+    q, h = lat.shape
+    members, parents = [], []
+    code = np.asarray(lon, dtype=np.int64)
+    for layer in range(h):
+        code = code * 3 + lat[:, layer]  # base-3 code of (lon, lat[:layer + 1])
+        _, first, inv = np.unique(code if share else np.arange(q), return_index=True, return_inverse=True)
+        members.append(inv)
+        parents.append(members[layer - 1][first] if layer else np.zeros(len(first), dtype=np.int64))
+    return members, parents
+
+
+def _take_rows(tr: Traffic, rows: np.ndarray) -> Traffic:
+    """Batch rows ``rows`` of every (B, N) field."""
+    return Traffic(**{f.name: getattr(tr, f.name)[rows] for f in fields(tr)})
+
+
+def simulate(road: RoadGeometry, world: Traffic, plan: EgoPlan, agent_targets: np.ndarray,
+             dts: np.ndarray, step_layer: np.ndarray, v_ref: float, rss_lane: int,
+             lc_lookahead: float | None = None, share_prefixes: bool = True) -> Rollout:
+    """Roll out every sequence of ``plan`` against every scenario.
+
+    ``world``: unbatched (N,) key-vehicle traffic (ego = 0); ``agent_targets`` (S, N-1) each
+    scenario's intended lane per agent; ``dts`` (T,) step lengths [s] and ``step_layer`` (T,)
+    their layer; ``v_ref`` [m/s] the ego's reference speed; ``lc_lookahead`` [s]: pure-pursuit
+    look-ahead time of agents whose scenario lane differs from their current lane (None: keep).
+
+    Sequences sharing a prefix are simulated once until they branch: layer l steps one batch
+    row per (scenario, distinct prefix), and rows are duplicated at each layer start (27
+    sequences -> 3, 9, 15, 21, 27 rows per scenario). The result is laid out per (scenario,
+    sequence) row b = s * Q + q, identical to stepping every sequence on its own
+    (``share_prefixes=False``).
+    """
+    q = len(plan.lon)
+    s_count = len(agent_targets)
+    n = world.n
+    h = plan.lat.shape[1]
+    members, parents = prefix_tree(plan.lat, plan.lon, share_prefixes)
+    sizes = [len(p) for p in parents]
+    rep = [np.zeros(sz, dtype=np.int64) for sz in sizes]  # a member sequence of each prefix
+    for layer in range(h):
+        rep[layer][members[layer]] = np.arange(q)
+    scen_rows = [np.repeat(np.arange(s_count), sz) for sz in sizes]
+    seq_rows = [np.tile(rep[layer], s_count) for layer in range(h)]
+    tr = world.tile(s_count * sizes[0])
+    if n > 1:
+        tgt = np.asarray(agent_targets, dtype=np.int64)[scen_rows[0]]
+        tr.target_lane[:, 1:] = tgt
+        if lc_lookahead is not None:
+            tr.lookahead_time[:, 1:] = np.where(tgt != tr.lane[:, 1:], lc_lookahead, tr.lookahead_time[:, 1:])
+    v0_fixed = desired_speed_for(plan.lon, float(world.speed[0]), v_ref)  # (Q,)
+    steps = len(dts)
+    b_max = s_count * q
+    shape = (steps + 1, b_max, n)
+    rec = {k: np.empty(shape) for k in ("x", "y", "heading", "speed", "accel", "s", "d", "dpsi")}
+    ego_lane = np.empty((steps + 1, b_max), dtype=np.int64)
+    lead_gap = np.full((h, b_max), np.inf)
+    lead_speed = np.full((h, b_max), np.nan)
+    half_len = 0.5 * np.asarray(world.length)
+
+    def record(k: int, frame, m: int) -> None:
+        for name, v in (("x", tr.x), ("y", tr.y), ("heading", tr.heading), ("speed", tr.speed)):
+            rec[name][k, :m] = v
+        rec["accel"][k, :m] = tr.accel if k else 0.0
+        rec["s"][k, :m] = frame.s[..., rss_lane]
+        rec["d"][k, :m] = frame.d[..., rss_lane]
+        rec["dpsi"][k, :m] = frame.dpsi[..., rss_lane]
+        ego_lane[k, :m] = frame.nearest[:, 0]
+
+    def leader(layer: int, frame, m: int) -> None:
+        rows = np.arange(m)
+        lane = tr.target_lane[:, 0]
+        lead = frame.leader[rows, 0, lane]
+        li = np.maximum(lead, 0)
+        gap = frame.s[rows, li, lane] - frame.s[rows, 0, lane] - half_len[0] - half_len[li]
+        lead_gap[layer, :m] = np.where(lead >= 0, gap, np.inf)
+        lead_speed[layer, :m] = np.where(lead >= 0, tr.speed[rows, li], np.nan)
+
+    layer_start = np.r_[True, step_layer[1:] != step_layer[:-1]]
+    sample_layer = np.r_[step_layer, step_layer[-1]]
+    for k in range(steps):
+        layer = int(step_layer[k])
+        m = s_count * sizes[layer]
+        if layer_start[k] and layer > 0:
+            tr = _take_rows(tr, scen_rows[layer] * sizes[layer - 1] + parents[layer][np.tile(np.arange(sizes[layer]), s_count)])
+        frame = lane_frame(road, tr)
+        record(k, frame, m)
+        if layer_start[k]:
+            if layer > 0:
+                leader(layer - 1, frame, m)
+            seq = seq_rows[layer]
+            apply_semantic(tr, 0, plan.lat[seq, layer], plan.lon[seq], plan.anchor[seq, layer],
+                           road.left_ids, road.right_ids, v_ref)
+            tr.v0[:, 0] = v0_fixed[seq]
+        step(road, tr, float(dts[k]), frame)
+    frame = lane_frame(road, tr)
+    record(steps, frame, m)
+    leader(h - 1, frame, m)
+    # from per-layer prefix rows to one row per (scenario, sequence)
+    scen_b = np.repeat(np.arange(s_count), q)
+    seq_b = np.tile(np.arange(q), s_count)
+    row = np.stack([scen_b * sizes[lay] + members[lay][seq_b] for lay in range(h)])  # (H, B)
+    sample_rows = row[sample_layer]  # (T+1, B)
+    ti = np.arange(steps + 1)[:, None]
+    out = {k: v[ti, sample_rows] for k, v in rec.items()}
+    lead_layer = np.minimum(np.arange(h) + 1, h - 1)
+    li = np.arange(h)[:, None]
+    return Rollout(t=np.r_[0.0, np.cumsum(dts)], ego_lane=ego_lane[ti, sample_rows],
+                   lead_gap=lead_gap[li, row[lead_layer]], lead_speed=lead_speed[li, row[lead_layer]],
+                   layer=np.asarray(step_layer), length=np.asarray(world.length),
+                   width=np.asarray(world.width), n_seq=q, **out)

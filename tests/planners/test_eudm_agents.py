@@ -1,0 +1,55 @@
+"""The planner agents drive a few env steps through the Agent protocol."""
+
+import gymnasium as gym
+import pytest
+
+import epsilon_gym  # noqa: F401
+from epsilon_gym.agents import make_agent
+from epsilon_gym.planners.decision import Decision
+
+
+@pytest.mark.parametrize("name", ["eudm", "eudm-nocfb", "eudm-oracle", "mpdm"])
+def test_agent_runs_a_few_steps(name):
+    env = gym.make("epsilon_gym/CutIn-v0", config={"duration": 2.0})
+    agent = make_agent(name)
+    obs, info = env.reset(seed=3)
+    agent.reset(env, seed=3)
+    done, steps = False, 0
+    while not done:
+        action = agent.act(obs, info)
+        assert env.action_space.contains(action)
+        d = agent.last_info["decision"]
+        assert isinstance(d, Decision) and d.action == action
+        assert agent.last_info["decision_ms"] > 0
+        obs, _, term, trunc, info = env.step(action)
+        done = term or trunc
+        steps += 1
+    assert steps == 4
+
+
+def test_requires_semantic_actions():
+    env = gym.make("epsilon_gym/Highway-v0", config={"action": {"type": "meta"}, "duration": 1.0})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="semantic"):
+        make_agent("eudm").reset(env, 0)
+
+
+def test_oracle_sees_true_cut_in_intentions():
+    env = gym.make("epsilon_gym/CutIn-v0")
+    agent = make_agent("eudm-oracle")
+    obs, info = env.reset(seed=1001)
+    agent.reset(env, 1001)
+    u = env.unwrapped
+    names = {0: "LK", 1: "LCL", 2: "LCR"}
+    seen_cut_in = False
+    for _ in range(60):
+        truth = u.oracle_state()["intentions"]
+        obs, _, term, trunc, info = env.step(agent.act(obs, info))
+        d = agent.last_info["decision"]
+        assert len(d.scenarios) == 1
+        for vid, lat in d.scenarios[0]["intentions"].items():
+            assert lat == names[int(truth[vid])]
+            seen_cut_in |= lat != "LK"
+        if term or trunc:
+            break
+    assert seen_cut_in
