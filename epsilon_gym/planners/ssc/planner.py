@@ -8,7 +8,10 @@ with a real tracker (EPSILON replans from the previous trajectory, which assumes
 tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on a scene.
 When the corridor is blocked, it is rebuilt once without the ego's followers (vehicles behind it
 in its lane: keeping that gap is their duty; when the decision keeps the lane, every vehicle
-behind, with the corridor held inside the lane) before the failure is reported.
+behind, with the corridor held inside the lane), and, if the start itself is blocked, once more
+with the bare footprint (no margins), before the failure is reported. A QP that fails is
+retried once with wider lateral bounds (``emergency_qp``); a lane change that still fails
+becomes lane keeping (``plan``).
 
 OSQP (1.1.3). What made it converge (measured on recorded and synthetic scenes, ``bench.py``):
 (1) the QP is solved for the *deviation* from a C2 quintic-Hermite nominal through the seed
@@ -53,7 +56,8 @@ class SscFailure(str, Enum):
 
 @dataclass(frozen=True)
 class SscConfig:
-    """Grid, corridor and QP settings; ``emergency_qp``: the wider dynamic bounds of a second
+    """Grid, corridor and QP settings; ``tight_grid``: the margin-free grid tried when the
+    start itself is blocked (None: no retry); ``emergency_qp``: the wider dynamic bounds of a second
     QP tried when the first fails (None: no retry; s-ddot stays within the actuator's -5);
     output sampling ``sample_dt`` [s]; ``max_horizon`` [s] caps the seed horizon;
     ``warm_start`` re-uses the previous cycle's solution; ``lane_keeping_retry`` plans lane
@@ -62,6 +66,8 @@ class SscConfig:
     grid: GridConfig = field(default_factory=GridConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
     qp: QpConfig = field(default_factory=QpConfig)
+    tight_grid: GridConfig | None = field(default_factory=lambda: GridConfig(
+        noise_sigmas=0.0, margin_s=0.0, margin_d=0.0, heading_allowance=0.0, static_margin_d=0.0))
     emergency_qp: QpConfig | None = field(default_factory=lambda: QpConfig(
         a_max=3.0, d_acc_max=3.5, heading_ratio=0.35, refine=False))
     sample_dt: float = 0.05
@@ -167,16 +173,25 @@ class SscPlanner:
         if cor.failure is not None:
             # The gap behind is the followers' to keep: retry without them before giving up
             # (when keeping the lane: without every vehicle behind, inside the lane's band).
+            # Boxed in at the start (within the margins of a vehicle now): retry with the bare
+            # footprint, no extra margins, so the ego can still creep out.
             keep = ref_id == scene.ego.lane
-            grid2 = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
-                               float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
-                               ignore_followers=True, ignore_behind=keep,
-                               d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
-            cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+            tries = [(cfg.grid, "vehicles behind ignored" if keep else "followers ignored")]
+            if cfg.tight_grid is not None and cor.failure.startswith("seeds 0-1"):
+                tries.append((cfg.tight_grid, "bare footprint, no margins"))
+            first_failure, cor = cor.failure, None
+            for gcfg, what in tries:
+                grid2 = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
+                                   float(np.max(seeds[:, 0])), n_layers, gcfg, d_ego=start[3],
+                                   ignore_followers=True, ignore_behind=keep,
+                                   d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
+                cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+                if cor2.failure is None:
+                    grid, cor, note = grid2, cor2, what
+                    break
             timing["corridor"] = 1e3 * (time.perf_counter() - t1)
-            if cor2.failure is not None:
-                return self._fail(SscFailure.INFEASIBLE_CORRIDOR, cor.failure, timing, t_start, grid=grid)
-            grid, cor, note = grid2, cor2, "vehicles behind ignored" if keep else "followers ignored"
+            if cor is None:
+                return self._fail(SscFailure.INFEASIBLE_CORRIDOR, first_failure, timing, t_start, grid=grid)
         cubes = cor.cubes
         if cor.repaired:
             note = f"{note}; {cor.repaired} seeds moved sideways" if note else f"{cor.repaired} seeds moved sideways"
