@@ -22,7 +22,8 @@ like T^-6, and 0.2 s pieces were what made OSQP stall for thousands of iteration
 duality-gap termination check off (it alone doubled the iterations); rho 0.1 with OSQP's
 adaptive rho, sigma 1e-6, alpha 1.6, eps_abs = eps_rel = 1e-4, polishing on, max_iter 2000.
 Acceptance is by the physical violation of the returned point (position <= 2 cm, which the
-2 cm cube shrink absorbs; velocity/acceleration <= 0.1), not by the status string alone.
+2 cm cube shrink absorbs; velocity/acceleration <= 0.1), not by the status string alone; a
+"solved" point outside them is refined once with 10x tighter tolerances from where it stopped.
 The per-count solver is re-used across cycles (``update``, no new setup) and warm-started
 from the previous trajectory refitted onto the new pieces (primal) and its last dual.
 """
