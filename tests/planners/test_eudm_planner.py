@@ -75,7 +75,8 @@ def test_emergency_branching_when_every_tree_sequence_collides():
 
 
 def test_decision_contract():
-    scene = make_scene(CUT_IN, ego_lane=1, time=0.5)
+    scene = make_scene([dict(lane=1, ds=40.0, speed=24.0), dict(lane=0, ds=-20.0, speed=26.0),
+                        dict(lane=2, ds=10.0, speed=23.0)], ego_lane=1, time=0.5)
     d = EudmPlanner().plan(scene)
     es, ag = d.ego_states, d.agent_states
     assert np.allclose(np.diff(es["t"]), 0.2) and es["t"][0] == 0.0 and es["t"][-1] >= 4.0
@@ -103,6 +104,15 @@ def test_lane_change_in_progress_gives_15_sequences_and_finishes():
     d2 = planner.plan(done)
     assert d2.sequence[0][0] == "LK" and d2.action // 3 == KEEP
     assert len(d2.costs) == 15  # lane 0: no left lane -> K and R sequences only
+
+
+def test_hazard_adds_immediate_lateral_switches():
+    scene = make_scene(CUT_IN, ego_lane=1, ego_speed=25.0)
+    d = EudmPlanner().plan(scene)
+    assert len(d.costs) == 27 + 6  # the tree plus LLLLL/RRRRR x (A, M, D)
+    assert {"LLLLL/A", "RRRRR/D"} <= set(d.costs)
+    d = EudmPlanner(EudmConfig(evasive_branching=False)).plan(scene)
+    assert len(d.costs) == 27
 
 
 def test_deterministic_and_reset():

@@ -84,8 +84,14 @@ class EudmConfig:
     lc_right_cost: float = 0.015    # EPSILON 0.06 (keep-right bias); highway-env has no such rule
     cancel_cost: float = 8.0
     lc_cost_speed_floor: float = 10.0
-    # ---- fallback ------------------------------------------------------------------------------
+    tail_speed_cost: float = 0.5    # tail cost per m/s of speed below v_d at the horizon end
+                                    # (EPSILON declares a tail cost but never sets it)
+    # ---- reactive branching (this project's addition) ---------------------------------------
     emergency_branching: bool = True  # all rejected: also try immediate lateral switches
+    evasive_branching: bool = True    # hazard ahead: add immediate lateral switches to the tree
+    evasive_ttc: float = 3.0          # [s] hazard: ego-lane vehicle ahead with TTC below this,
+    evasive_slow_speed: float = 5.0   # [m/s] or slower than this within evasive_range
+    evasive_range: float = 60.0       # [m]
 
     @property
     def horizon(self) -> float:

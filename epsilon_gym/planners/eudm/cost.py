@@ -11,7 +11,9 @@ Per layer i (duration t_i, weight w_i = t_i * discount^i), on the ego state at t
 - navigation N = N1: every layer of a lane-change sequence costs max(10, v) * 0.015 (left),
   0.06 (right) or 8.0 (a cancel).
 
-The sequence cost is sum_i (E + S + N) w_i. RSS runs in the Frenet frame of the ego's lane at
+The sequence cost is sum_i (E + S + N) w_i + tail, tail = ``tail_speed_cost`` max(v_d - v_T, 0)
+on the final ego speed v_T (EPSILON has a tail-cost slot it never fills; without it the 5 s
+horizon does not see how long a slow ego takes to recover). RSS runs in the Frenet frame of the ego's lane at
 the plan start (lateral check first, then the longitudinal bound for the pair). A strict check
 (boxes inflated by ``inflation``) at every sample finds collisions, which reject a sequence.
 """
@@ -29,7 +31,7 @@ from .rollout import Rollout
 
 @dataclass
 class Costs:
-    """Per batch row (B,): ``total`` discounted cost, its ``efficiency``, ``safety`` and
+    """Per batch row (B,): ``total`` discounted cost, its ``efficiency`` (incl. the tail), ``safety`` and
     ``navigation`` parts, ``collision_step`` (first sample index with a strict-check overlap,
     -1 if none), ``collision_with`` (agent index in the world, -1), ``collision_time`` [s]
     (inf if none), ``rss_violations`` (count of unsafe samples x agents)."""
@@ -163,6 +165,7 @@ def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarr
     first, partner = strict_collisions(ro, c)
     t_col = np.where(first >= 0, ro.t[np.maximum(first, 0)], np.inf)
     eff_t, saf_t, nav_t = (eff * w).sum(0), (safety * w).sum(0), (nav * w).sum(0)
+    eff_t = eff_t + c.tail_speed_cost * np.maximum(v_d - v_end[-1], 0.0)
     return Costs(total=eff_t + saf_t + nav_t, efficiency=eff_t, safety=saf_t, navigation=nav_t,
                  collision_step=first, collision_with=partner, collision_time=t_col,
                  rss_violations=viol.sum(0))

@@ -144,6 +144,9 @@ class EudmPlanner:
         durations = layer_durations(scene.time, c.tree_height, c.layer_time)
         lat, lon = enumerate_sequences(ongoing.lat, c.tree_height)
         lat, lon = self._available(lat, lon, scene)
+        if c.evasive_branching and ongoing.lat == KEEP and self._hazard(scene, p, key, targets):
+            lat2, lon2 = self._emergency(ongoing.lat, scene)
+            lat, lon = np.concatenate([lat, lat2]), np.concatenate([lon, lon2])
         ev = self._evaluate(scene, world, scene.ids[key], lat, lon, targets, prob, durations)
         rollouts = len(lon) * len(prob)
         evals = [ev]
@@ -186,6 +189,23 @@ class EudmPlanner:
             if e.lane == self.lc_target or side < 0:  # completed (or impossible): keep lane
                 lat = KEEP
         return Ongoing(lat, ong.lon, ong.remaining)
+
+    def _hazard(self, scene: Scene, p, key: np.ndarray, targets: np.ndarray) -> bool:
+        """A reason to consider swerving now rather than after the first layer: an ego-lane
+        vehicle ahead with a short time-to-collision or (nearly) standing, or a scenario in
+        which a vehicle from another lane moves into the ego's lane."""
+        c = self.config
+        e = scene.ego
+        ahead = (p.lane == e.lane) & (p.ds > 0)
+        gap = p.ds - 0.5 * (e.length + scene.length)
+        closing = e.speed - p.speed
+        ttc = np.where(closing > 0.1, gap / np.maximum(closing, 0.1), np.inf)
+        if np.any(ahead & ((ttc < c.evasive_ttc) | ((p.speed < c.evasive_slow_speed) & (p.ds < c.evasive_range)))):
+            return True
+        if len(key):
+            cut_in = (targets == e.lane) & (p.lane[key] != e.lane)[None, :]
+            return bool(cut_in.any())
+        return False
 
     @staticmethod
     def _available(lat: np.ndarray, lon: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
