@@ -19,7 +19,7 @@ import numpy as np
 
 from ..planners.control.fallback import FallbackConfig, fallback_trajectory
 from ..planners.control.tracker import TrackerConfig, TrajectoryTracker
-from ..planners.ssc.planner import SscConfig, SscPlanner
+from ..planners.ssc.planner import SscConfig, SscPlanner, lane_keeping_decision
 from ..traffic.frenet import to_cartesian
 from ..traffic.scene import Trajectory
 
@@ -29,18 +29,22 @@ CUBE_COLORS = np.array([[40, 200, 230], [60, 230, 90]], dtype=np.uint8)
 
 class EudmSscAgent:
     """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
-    ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back."""
+    ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back;
+    ``lc_hold`` [s]: lane-change commitment (see ``_commit_lane_change``)."""
 
     env_config = {"action": {"type": "continuous"}}  # merged by the runners (with_agent_config)
 
     def __init__(self, eudm_config: Any = None, ssc_config: SscConfig | None = None,
                  tracker_config: TrackerConfig | None = None,
-                 fallback_config: FallbackConfig | None = None, strict: bool = False) -> None:
+                 fallback_config: FallbackConfig | None = None, strict: bool = False,
+                 lc_hold: float = 2.0) -> None:
         self.eudm_config = eudm_config
         self.ssc_config = ssc_config
         self.tracker_config = tracker_config
         self.fallback_config = fallback_config
         self.strict = strict
+        self.lc_hold = lc_hold
+        self._lane, self._came_from, self._entered = None, None, -np.inf
         self.env = None
         self.eudm = None
         self.ssc = SscPlanner(ssc_config)
@@ -63,6 +67,7 @@ class EudmSscAgent:
         self.tracker = TrajectoryTracker(TrackerConfig(**{**cfg.__dict__, "dt": dt}))
         self.trajectory = None
         self.last_info = {}
+        self._lane, self._came_from, self._entered = None, None, -np.inf
 
     def act(self, observation: Any, info: dict) -> np.ndarray:
         if self.env is None:
@@ -78,6 +83,9 @@ class EudmSscAgent:
             error = f"{type(exc).__name__}: {exc}"
             warnings.warn(f"EUDM failed, falling back: {error}", RuntimeWarning, stacklevel=2)
         t1 = time.perf_counter()
+        held = False
+        if decision is not None:
+            decision, held = self._commit_lane_change(scene, decision)
         result = self.ssc.plan(scene, decision) if decision is not None else None
         t2 = time.perf_counter()
         kind = None
@@ -91,6 +99,7 @@ class EudmSscAgent:
         t3 = time.perf_counter()
         self.last_info = {
             "decision": decision, "ssc": result, "fallback": kind, "eudm_error": error,
+            "lane_change_held": held,
             "ssc_failure": None if result is None or result.ok else
             (result.failure.value if result.failure else None),
             "trajectory": traj, "tracker": dict(self.tracker.last), "road": scene.road,
@@ -98,6 +107,23 @@ class EudmSscAgent:
                           "control": 1e3 * (t3 - t2), "total": 1e3 * (t3 - t0)},
         }
         return action
+
+    def _commit_lane_change(self, scene, decision):
+        """Lane-change commitment: for ``lc_hold`` s after the ego entered a new lane, a decision
+        to change straight back to the lane it came from is replaced by lane keeping (the
+        continuous ego reaches the lane boundary mid-manoeuvre, where a re-planning behaviour
+        planner would otherwise ping-pong between the two lanes). SSC still checks the lane
+        keeping plan against every vehicle. Returns (decision, held)."""
+        lane, now = scene.ego.lane, scene.time
+        if self._lane is not None and lane != self._lane:
+            self._came_from, self._entered = self._lane, now
+        self._lane = lane
+        if (self._came_from is not None and now - self._entered < self.lc_hold
+                and decision.target_lane == self._came_from and lane != self._came_from):
+            lk = lane_keeping_decision(scene, decision)
+            if lk is not None:
+                return lk, True
+        return decision, False
 
     # ---- rendering ------------------------------------------------------------------------
     def render_overlay(self, frame: np.ndarray, env=None) -> np.ndarray:
