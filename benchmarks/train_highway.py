@@ -8,12 +8,16 @@ records its wall time in ``ROOT/timings.json``::
 
     python benchmarks/train_highway.py --expert eudm --root runs/train_eudm
     python benchmarks/train_highway.py --expert eudm --root runs/train_eudm --stages eval,plot
+    python benchmarks/train_highway.py --expert eudm+ssc --root runs/train_ssc \
+        --env-config '{"action": {"type": "continuous"}}' --refs random,zero --tag continuous \
+        --stages collect,bc,dagger,eval,plot
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import subprocess
 import sys
@@ -50,7 +54,7 @@ def write_cfg(root: Path, name: str, data: dict) -> str:
 def stage_collect(a, root):
     run(["epsilon-gym", "collect", "--agent", a.expert, "--env", ENV, "--episodes", str(a.episodes),
          "--out", str(root / "demos"), "--workers", str(a.workers), "--seed", "0", "--resume",
-         "--no-progress"], root, "collect")
+         "--config", a.env_config, "--no-progress"], root, "collect")
 
 
 def stage_bc(a, root):
@@ -90,7 +94,7 @@ def stage_bcppo(a, root):
 
 def main_agents(a, root) -> dict[str, str]:
     """Display name -> agent spec of the leaderboard rows."""
-    agents = {a.expert: a.expert, "idm": "idm", "random": "random",
+    agents = {a.expert: a.expert, **{r: r for r in a.refs.split(",") if r},
               f"BC ({max(a.bc_sizes)} ep.)": f"sb3:{root}/bc/n{max(a.bc_sizes):03d}/model.zip",
               "DAgger": f"sb3:{root}/dagger/model.zip", "PPO": f"sb3:{root}/ppo/model.zip"}
     if (root / "bc_ppo" / "model.zip").exists():
@@ -105,23 +109,24 @@ def curve_agents(a, root) -> list[str]:
     return [f"sb3:{m}" for m in models]
 
 
-def evaluate(agents: list[str], out: Path, root: Path, workers: int) -> None:
+def evaluate(agents: list[str], out: Path, root: Path, workers: int, env_config: str) -> None:
     cmd = ["epsilon-gym", "evaluate", "--env", ENV, "--seeds", SEEDS, "--out", str(out),
-           "--workers", str(workers), "--resume", "--no-progress", "--no-plots"]
+           "--workers", str(workers), "--resume", "--no-progress", "--no-plots",
+           "--config", env_config, "--import", "train_refs"]
     for ag in agents:
         cmd += ["--agent", ag]
     run(cmd, root, "eval")
 
 
 def stage_eval(a, root):
-    evaluate(list(main_agents(a, root).values()), root / "eval_main", root, a.workers)
-    evaluate(curve_agents(a, root), root / "eval_curves", root, a.workers)
+    evaluate(list(main_agents(a, root).values()), root / "eval_main", root, a.workers, a.env_config)
+    evaluate(curve_agents(a, root), root / "eval_curves", root, a.workers, a.env_config)
 
 
 def stage_plot(a, root):
     import train_plots
 
-    train_plots.make_all(root, a.expert, main_agents(a, root), Path(a.docs))
+    train_plots.make_all(root, a.expert, main_agents(a, root), Path(a.docs), a.tag, a.title)
 
 
 def main(argv=None) -> int:
@@ -138,12 +143,19 @@ def main(argv=None) -> int:
     p.add_argument("--ppo-steps", type=int, default=150_000)
     p.add_argument("--bcppo-steps", type=int, default=40_000)
     p.add_argument("--bcppo-freeze", type=int, default=4096)
+    p.add_argument("--env-config", default="{}", help="env config (JSON) for collect and evaluate")
+    p.add_argument("--refs", default="idm,random,keep-accelerate",
+                   help="reference agents on the leaderboard (train_refs.py adds keep-accelerate, zero)")
     p.add_argument("--stages", default=",".join(STAGES))
     p.add_argument("--docs", default="docs")
+    p.add_argument("--tag", default="semantic", help="plot names: docs/training_<tag>_*.png")
+    p.add_argument("--title", default="", help="prefix of the plot titles")
     a = p.parse_args(argv)
     root = Path(a.root)
     root.mkdir(parents=True, exist_ok=True)
-    sys.path.insert(0, str(Path(__file__).parent))
+    here = str(Path(__file__).parent)
+    sys.path.insert(0, here)  # train_plots, and train_refs for `evaluate --import train_refs`
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))
     for stage in a.stages.split(","):
         if stage not in STAGES:
             raise SystemExit(f"unknown stage {stage!r}; choose from {STAGES}")

@@ -37,10 +37,10 @@ def _errorbar(ax, xs, rows, key, **kw):
 
 
 def _refs(ax, refs: dict, key: str) -> None:
-    styles = {0: "k--", 1: "g:", 2: "r-."}
-    for i, (name, metrics) in enumerate(refs.items()):
+    styles = [("k", "--"), ("g", ":"), ("r", "-."), ("gray", (0, (1, 3))), ("brown", ":")]
+    for (name, metrics), (color, ls) in zip(refs.items(), styles):
         if metrics:
-            ax.axhline(_m(metrics, key)[0], ls=styles[i][1:], color=styles[i][0], lw=1, label=name)
+            ax.axhline(_m(metrics, key)[0], ls=ls, color=color, lw=1, label=name)
 
 
 def imitation_points(root: Path, curves: dict) -> tuple[list, list]:
@@ -81,11 +81,15 @@ def _training_log(root: Path, run: str, window: int = 100):
     return steps[window - 1:], succ, ret
 
 
-def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path) -> dict:
+def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path, tag: str,
+             title: str = "") -> dict:
+    """Write docs/training_<tag>_imitation.png, docs/training_<tag>_rl.png (when there are RL
+    checkpoints) and ROOT/results.{json,md}."""
     main = _summary(root / "eval_main" / "summary.json")
     curves = _summary(root / "eval_curves" / "summary.json")
-    refs = {f"{expert} (expert)": main.get(expert), "idm": main.get("idm") if expert != "idm" else None,
-            "random": main.get("random")}
+    refs = {f"{expert} (expert)": main.get(expert)}
+    refs.update({name: main.get(spec) for name, spec in main_agents.items()
+                 if not spec.startswith("sb3:") and spec != expert})
     docs.mkdir(parents=True, exist_ok=True)
 
     bc, dagger = imitation_points(root, curves)
@@ -102,14 +106,25 @@ def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path) -
         _refs(ax, refs, key)
         ax.set_xscale("log")
         ax.set_xlabel("expert labels (states; one 30 s episode = 60)")
-        ax.set_ylabel(f"{label} on Highway-v0 dev seeds 1000-1049")
+        ax.set_ylabel(f"{label} (Highway-v0, seeds 1000-1049)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
-    fig.suptitle(f"Imitation of {expert}: BC vs DAgger at equal expert labels (mean, 95 % bootstrap CI)")
+    fig.suptitle(f"{title}Imitation of {expert}: BC vs DAgger at equal expert labels "
+                 "(mean, 95 % bootstrap CI)")
     fig.tight_layout()
-    fig.savefig(docs / "training_imitation.png", dpi=120)
+    fig.savefig(docs / f"training_{tag}_imitation.png", dpi=120)
     plt.close(fig)
 
+    if ppo_points(root, "ppo", curves) or ppo_points(root, "bc_ppo", curves):
+        _rl_figure(root, curves, refs, docs / f"training_{tag}_rl.png", title)
+    results = _table(root, expert, main_agents, main, bc, dagger)
+    (root / "results.json").write_text(json.dumps(results, indent=2))
+    (root / "results.md").write_text(results["table"])
+    print(results["table"])
+    return results
+
+
+def _rl_figure(root: Path, curves: dict, refs: dict, path: Path, title: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for run, name, color in (("ppo", "PPO from reward", "tab:blue"), ("bc_ppo", "BC -> PPO", "tab:purple")):
         pts = ppo_points(root, run, curves)
@@ -127,16 +142,10 @@ def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path) -
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="lower right")
     axes[1].legend(fontsize=7, loc="lower right")
-    fig.suptitle("RL on Highway-v0: dev-seed score of checkpoints vs training steps")
+    fig.suptitle(f"{title}RL on Highway-v0: dev-seed score of checkpoints vs training steps")
     fig.tight_layout()
-    fig.savefig(docs / "training_ppo.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-
-    results = _table(root, expert, main_agents, main, bc, dagger)
-    (root / "results.json").write_text(json.dumps(results, indent=2))
-    (root / "results.md").write_text(results["table"])
-    print(results["table"])
-    return results
 
 
 def _fmt(metrics: dict, key: str, digits: int = 2) -> str:
@@ -156,20 +165,21 @@ def _table(root, expert, main_agents, main, bc, dagger) -> dict:
         extra[name] = {"labels": side.get("expert_labels"), "steps": side.get("timesteps"),
                        "wall": m.get("wall_time_s") or m.get("wall_time_s_this_session")}
     lines = ["| Agent | Success | Driving score | Collision | Mean speed [m/s] | Progress [m] | "
-             "Expert labels | Env steps (RL) | Train wall [s] |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "Lane ch./km | Expert labels | Env steps (RL) | Train wall [s] |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     rows = {}
     for name, spec in main_agents.items():
         m = main.get(spec)
         if not m:
             continue
         e = extra.get(name, {})
-        rows[name] = {"spec": spec, **{k: _m(m, k) for k in ("success_rate", "driving_score",
-                                                             "collision_rate", "mean_speed", "progress_m")}, **e}
-        lines.append(f"| {name} | {_fmt(m, 'success_rate')} | {_fmt(m, 'driving_score')} | "
+        rows[name] = {"spec": spec, **{k: _m(m, k) for k in (
+            "success_rate", "driving_score", "collision_rate", "mean_speed", "progress_m",
+            "lane_changes_per_km")}, **e}
+        lines.append(f"| {name} | {_fmt(m, 'success_rate')} | {_fmt(m, 'driving_score', 3)} | "
                      f"{_m(m, 'collision_rate')[0]:.2f} | {_m(m, 'mean_speed')[0]:.1f} | "
-                     f"{_m(m, 'progress_m')[0]:.0f} | {e.get('labels') or '-'} | {e.get('steps') or '-'} | "
-                     f"{e.get('wall') or '-'} |")
+                     f"{_m(m, 'progress_m')[0]:.0f} | {_m(m, 'lane_changes_per_km')[0]:.2f} | "
+                     f"{e.get('labels') or '-'} | {e.get('steps') or '-'} | {e.get('wall') or '-'} |")
     curve = {"bc": [(lab, ep, _m(m, "success_rate")[0], _m(m, "driving_score")[0]) for lab, ep, m in bc],
              "dagger": [(lab, r, _m(m, "success_rate")[0], _m(m, "driving_score")[0]) for lab, r, m in dagger]}
     return {"table": "\n".join(lines) + "\n", "rows": rows, "curves": curve, "timings_s": timings}

@@ -90,9 +90,20 @@ def main(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     print(json.dumps(metrics, indent=2))
-    print(f"model: {args.out}/model.zip  (evaluate: epsilon-gym evaluate --agent sb3:{args.out}/model.zip "
-          f"--env {args.env} --seeds 1000-1049)")
+    print(f"model: {args.out}/model.zip\nevaluate: {_evaluate_hint(args)}")
     return 0
+
+
+def _evaluate_hint(args: argparse.Namespace) -> str:
+    """The ``epsilon-gym evaluate`` command for the new model (with its action type)."""
+    from pathlib import Path
+
+    from ..agents.sb3_agent import read_sidecar
+
+    model = Path(args.out) / "model.zip"
+    action = (read_sidecar(model).get("env_config") or {}).get("action")
+    extra = f" --config '{json.dumps({'action': action})}'" if action and action.get("type") != "semantic" else ""
+    return f"epsilon-gym evaluate --agent sb3:{model} --env {args.env} --seeds 1000-1049{extra}"
 
 
 def _dagger(args: argparse.Namespace, cfg: dict) -> dict:

@@ -180,6 +180,8 @@ def run_dagger(env_id: str, cfg: dict, out: str | Path, demos: Demonstrations | 
             venv.close()
     save_model(model, out / "model.zip", {**meta, "expert_labels": history[-1]["expert_labels"]})
     metrics = {"rounds": total_rounds, "expert_labels": history[-1]["expert_labels"],
+               "wall_time_s": round(sum(h.get("rollout_time_s", 0.0) + h["train_time_s"]
+                                        for h in history), 1),  # all sessions: rollouts + fits
                "wall_time_s_this_session": round(time.perf_counter() - start, 1),
                "history": history}
     write_json(out / "metrics.json", metrics)

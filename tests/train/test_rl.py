@@ -100,3 +100,24 @@ def test_train_cli_end_to_end(tiny_root, tmp_path, capsys):
     (tmp_path / "junk.zip").write_text("not a zip")
     with pytest.raises(ValueError, match="not an SB3 model"):
         make_agent(f"sb3:{tmp_path}/junk.zip")
+
+
+@pytest.mark.parametrize("algo,extra", [
+    ("dqn", {"learning_starts": 32, "buffer_size": 1000, "batch_size": 16}),
+    ("sac", {"learning_starts": 32, "buffer_size": 1000, "batch_size": 16,
+             "policy_kwargs": {"net_arch": [32, 32]}}),
+])
+def test_off_policy_runs_and_resumes_with_replay_buffer(tmp_path, algo, extra):
+    env_config = {"duration": 5, **({"action": {"type": "continuous"}} if algo == "sac" else {})}
+    user = {"n_envs": 1, "vec_env": "dummy", "checkpoint_freq": 64, "env_config": env_config, **extra}
+    run_rl(algo, ENV, resolve(algo, ENV, user, {"n_timesteps": 64}), tmp_path, progress=False)
+    assert (tmp_path / "checkpoints" / "model_replay_buffer_64_steps.pkl").is_file()
+    m = run_rl(algo, ENV, resolve(algo, ENV, user, {"n_timesteps": 128}), tmp_path, resume=True,
+               progress=False)
+    assert m["timesteps"] == 128
+    agent = make_agent(f"sb3:{tmp_path}/model.zip")
+    assert agent.algo == algo
+    env = gym.make(ENV, config=env_config)
+    obs, info = env.reset(seed=0)
+    agent.reset(env, seed=0)
+    assert env.action_space.contains(agent.act(obs, info))
