@@ -43,7 +43,7 @@ def run_episode(task: tuple) -> dict:
     agent = make_agent(agent_name, **kwargs)
     obs, info = env.reset(seed=seed)
     agent.reset(env, seed)
-    speeds, lat_ms, lane_changes = [], [], 0
+    speeds, lat_ms, ttc, accel, lane_changes = [], [], [], [], 0
     done = False
     while not done:
         t0 = time.perf_counter()
@@ -51,6 +51,8 @@ def run_episode(task: tuple) -> dict:
         lat_ms.append(1e3 * (time.perf_counter() - t0))
         obs, _, term, trunc, info = env.step(action)
         speeds.append(info["speed"])
+        ttc.append(info["min_ttc"])
+        accel.append(info["acceleration"])
         lane_changes += int(info["lane_change"])
         done = term or trunc
     events = [e for e in env.unwrapped.events if e["type"] == "collision"]
@@ -58,12 +60,14 @@ def run_episode(task: tuple) -> dict:
     return {"env": env_id, "agent": agent_name, "seed": seed, "crashed": bool(info["crashed"]),
             "at_fault": bool(events and events[0]["at_fault"]), "time": info["time"],
             "progress_m": info["progress"], "speeds": speeds, "lane_changes": lane_changes,
-            "latency_ms": lat_ms}
+            "latency_ms": lat_ms, "min_ttc": ttc, "accel": accel}
 
 
 def summarize(results: list[dict]) -> dict:
     """Per "env / agent": collision_rate, at_fault_rate, mean_speed, lane_changes_per_km,
-    latency_median_ms, latency_p95_ms, episodes, crashed_seeds."""
+    latency_median_ms, latency_p95_ms, ttc_below_1_5s (fraction of policy steps whose
+    time-to-collision to the leader drops below 1.5 s), hard_brakes_per_km (steps ending
+    with a deceleration beyond 4 m/s^2), episodes, crashed_seeds."""
     table: dict[str, dict] = {}
     keys = sorted({(r["env"], r["agent"]) for r in results})
     for env_id, agent in keys:
@@ -78,6 +82,9 @@ def summarize(results: list[dict]) -> dict:
             "lane_changes_per_km": float(sum(r["lane_changes"] for r in rs) / max(km, 1e-9)),
             "latency_median_ms": float(np.median(lat)),
             "latency_p95_ms": float(np.percentile(lat, 95)),
+            "ttc_below_1_5s": float(np.mean(np.concatenate([r["min_ttc"] for r in rs]) < 1.5)),
+            "hard_brakes_per_km": float(sum(int(np.sum(np.asarray(r["accel"]) < -4.0)) for r in rs)
+                                        / max(km, 1e-9)),
             "crashed_seeds": [r["seed"] for r in rs if r["crashed"]],
         }
     return table
@@ -85,10 +92,11 @@ def summarize(results: list[dict]) -> dict:
 
 def print_table(table: dict) -> None:
     print(f"{'env / agent':34s} {'eps':>4s} {'collide':>8s} {'at-fault':>8s} {'speed':>7s} "
-          f"{'LC/km':>6s} {'lat med':>8s} {'lat p95':>8s}")
+          f"{'LC/km':>6s} {'TTC<1.5':>8s} {'brk/km':>7s} {'lat med':>8s} {'lat p95':>8s}")
     for name, r in table.items():
         print(f"{name:34s} {r['episodes']:4d} {100 * r['collision_rate']:7.1f}% "
               f"{100 * r['at_fault_rate']:7.1f}% {r['mean_speed']:7.2f} {r['lane_changes_per_km']:6.2f} "
+              f"{100 * r['ttc_below_1_5s']:7.2f}% {r['hard_brakes_per_km']:7.2f} "
               f"{r['latency_median_ms']:8.1f} {r['latency_p95_ms']:8.1f}")
     for name, r in table.items():
         if r["crashed_seeds"]:

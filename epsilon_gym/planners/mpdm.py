@@ -30,7 +30,14 @@ from .eudm.cost import evaluate
 from .eudm.dcp_tree import LAT_NAMES, layer_steps, sequence_pairs
 from .eudm.planner import OUTPUT_DT, lateral_for_target, resample
 from .eudm.rollout import EgoPlan, simulate
-from .eudm.world import Tracker, intention_targets, key_world, perceive, select_key_vehicles
+from .eudm.world import (
+    Tracker,
+    intention_targets,
+    key_world,
+    perceive,
+    planning_road,
+    select_key_vehicles,
+)
 
 HORIZON = 4.0  # [s] one layer
 N_INTERVALS = 4  # cost evaluated on 1 s intervals
@@ -42,6 +49,7 @@ class MpdmPlanner:
     def __init__(self, config: EudmConfig | None = None, seed: int | None = None) -> None:
         self.config = config or EudmConfig()
         self.tracker = Tracker()
+        self._roads: dict = {}
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -77,7 +85,8 @@ class MpdmPlanner:
         durations = np.full(N_INTERVALS, HORIZON / N_INTERVALS)
         dts, step_layer = layer_steps(durations, c.step_time)
         v_ref = min(scene.desired_speed, scene.speed_limit)
-        ro = simulate(road, world, plan, targets, dts, step_layer, v_ref, e.lane, c.agent_lc_lookahead_time)
+        sim_road = planning_road(road, np.r_[world.lane, targets.ravel(), e.lane], self._roads)
+        ro = simulate(sim_road, world, plan, targets, dts, step_layer, v_ref, e.lane, c.agent_lc_lookahead_time)
         direction = lat[:, 0]
         cancel = changing & (lat[:, 0] == KEEP)
         costs = evaluate(ro, durations, v_ref, direction, cancel, c)

@@ -48,6 +48,7 @@ from .world import (
     key_world,
     oracle_world,
     perceive,
+    planning_road,
     select_key_vehicles,
 )
 
@@ -95,6 +96,7 @@ class EudmPlanner:
         self.seed = seed
         self.tracker = Tracker()
         self.belief = cfb.IntentionBelief(self.config.cfb_release)
+        self._roads: dict = {}
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -144,13 +146,14 @@ class EudmPlanner:
         durations = layer_durations(scene.time, c.tree_height, c.layer_time)
         lat, lon = enumerate_sequences(ongoing.lat, c.tree_height)
         lat, lon = self._available(lat, lon, scene)
-        if c.evasive_branching and ongoing.lat == KEEP and self._hazard(scene, p, key, targets):
+        evasive = c.evasive_branching and ongoing.lat == KEEP and self._hazard(scene, p, key, targets)
+        if evasive:
             lat2, lon2 = self._emergency(ongoing.lat, scene)
             lat, lon = np.concatenate([lat, lat2]), np.concatenate([lon, lon2])
         ev = self._evaluate(scene, world, scene.ids[key], lat, lon, targets, prob, durations)
         rollouts = len(lon) * len(prob)
         evals = [ev]
-        if ev.rejected.all() and c.emergency_branching:
+        if ev.rejected.all() and c.emergency_branching and not evasive:
             lat2, lon2 = self._emergency(ongoing.lat, scene)
             if len(lon2):
                 ev2 = self._evaluate(scene, world, scene.ids[key], lat2, lon2, targets, prob, durations)
@@ -228,7 +231,8 @@ class EudmPlanner:
 
     def _evaluate(self, scene: Scene, world, key_ids, lat, lon, targets, prob, durations) -> Evaluation:
         c = self.config
-        road = scene.road
+        road = planning_road(scene.road, np.r_[world.lane, targets.ravel(), scene.ego.lane],
+                             self._roads)
         anchor, target = plan_lanes(lat, scene.ego.lane, scene.ego.lane, road)
         plan = EgoPlan(lat=lat, anchor=anchor, target=target, lon=lon)
         dts, step_layer = layer_steps(durations, c.step_time)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ...traffic.from_scene import traffic_from_scene
 from ...traffic.neighbours import LaneFrame, lane_frame, take_lane
+from ...traffic.road import RoadGeometry
 from ...traffic.scene import Scene
 from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
 from .config import EudmConfig
@@ -187,6 +188,25 @@ def oracle_world(scene: Scene, oracle_state: dict, p: Perception, key: np.ndarra
     return tr, intentions
 
 
+def planning_road(road: RoadGeometry, lanes_used: np.ndarray, cache: dict) -> RoadGeometry:
+    """``road`` without its trailing lanes that no simulated vehicle is on and that no used
+    lane links to (e.g. an on-ramp nobody uses any more): the rollouts then project on fewer
+    lanes, and a road whose remaining lanes are straight takes ``lane_frame``'s fast path.
+    Lane ids are unchanged. ``cache`` keeps the trimmed roads across calls."""
+    n = len(road)
+    used = set(int(v) for v in np.unique(lanes_used))
+    keep = max(used) + 1 if used else n
+    for ln in range(keep):  # lanes reachable from a used lane stay
+        if ln in used:
+            keep = max(keep, road.lanes[ln].left + 1, road.lanes[ln].right + 1)
+    if keep >= n:
+        return road
+    k = (id(road), keep)
+    if k not in cache:
+        cache[k] = (road, RoadGeometry(road.lanes[:keep]))
+    return cache[k][1]
+
+
 def intention_targets(lane: np.ndarray, intention: np.ndarray, road) -> np.ndarray:
     """Target lane ids of vehicles on ``lane`` with lateral ``intention`` (keep if no lane)."""
     left, right = road.left_ids[lane], road.right_ids[lane]
@@ -195,4 +215,4 @@ def intention_targets(lane: np.ndarray, intention: np.ndarray, road) -> np.ndarr
 
 
 __all__ = ["KEEP", "LEFT", "RIGHT", "Perception", "Tracker", "perceive", "select_key_vehicles",
-           "agent_desired_speed", "key_world", "oracle_world", "intention_targets"]
+           "agent_desired_speed", "key_world", "oracle_world", "intention_targets", "planning_road"]
