@@ -20,10 +20,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ..traffic.bicycle import ACCEL_RANGE, STEER_RANGE
 from ..traffic.ego_control import apply_semantic, split_action
 
-ACCEL_RANGE = 5.0  # [m/s^2] continuous action scale
-STEER_RANGE = np.pi / 4  # [rad] continuous action scale
 META_ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
 META_TAU = 0.6  # [s] highway-env's TAU_ACC
 

@@ -6,6 +6,9 @@ import numpy as np
 
 MAX_STEER = np.pi / 4  # [rad] front-wheel angle limit
 MAX_SPEED = 40.0  # [m/s]
+# Actuator scales of the env's ``continuous`` action (shared by the env and the trackers):
+ACCEL_RANGE = 5.0  # [m/s^2] acceleration = ACCEL_RANGE * a, a in [-1, 1]
+STEER_RANGE = np.pi / 4  # [rad] front-wheel angle = STEER_RANGE * delta, delta in [-1, 1]
 
 
 def bicycle_step(x, y, heading, speed, accel, steer, length, dt):

@@ -19,11 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...traffic.bicycle import MAX_STEER
+from ...traffic.bicycle import ACCEL_RANGE, MAX_STEER, STEER_RANGE
 from ...traffic.scene import EgoState, Trajectory
-
-ACCEL_RANGE = 5.0  # [m/s^2] continuous action scale
-STEER_RANGE = np.pi / 4  # [rad] continuous action scale
 
 
 @dataclass(frozen=True)
