@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 
@@ -14,6 +13,7 @@ import epsilon_gym
 
 from .agents import available_agents, make_agent
 from .agents.base import with_agent_config
+from .config_io import parse_json_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -78,10 +78,7 @@ def _write_video(path: str, frames: list[np.ndarray], fps: int) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        config = json.loads(args.config)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--config is not valid JSON: {exc}") from exc
+    config = parse_json_config(args.config)
     if args.agent not in available_agents() and not args.agent.startswith("sb3:"):
         raise ValueError(f"unknown agent {args.agent!r}; available: {', '.join(available_agents())}")
     summary = run(args.env, args.agent, args.seed, args.duration, config, args.out or None)

@@ -13,10 +13,11 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
+
+from ..config_io import parse_json_config
 
 DEFAULT_OUT = "eval_results"
 
@@ -64,27 +65,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="list the available agents, env ids and suites, then exit")
 
 
-def _config(text: str) -> dict:
-    if text.strip().startswith("{"):
-        src = text
-    elif Path(text).is_file():
-        src = Path(text).read_text()
-    else:
-        raise ValueError(f"--config must be a JSON object or a .json file, got {text!r}")
-    try:
-        config = json.loads(src)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--config is not valid JSON: {exc}") from None
-    if not isinstance(config, dict):
-        raise ValueError("--config must be a JSON object")
-    return config
 
 
 def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, list[int], dict]]:
     """(env_id, seeds, config) for each scenario chosen by --suite or --env/--seeds."""
     from .suites import load_suite, parse_seeds
 
-    override = _config(args.config)
+    override = parse_json_config(args.config)
     if args.suite:
         if args.env or args.seeds:
             raise ValueError("give either --suite or --env/--seeds, not both")

@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    from .collect_cli import parse_json_config
+    from ..config_io import parse_json_config
 
     over: dict = {}
     if args.timesteps is not None:

@@ -14,24 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
-
-def parse_json_config(text: str) -> dict:
-    """A JSON object given inline or as a path to a .json file."""
-    if text.strip().startswith("{"):
-        src = text
-    elif Path(text).is_file():
-        src = Path(text).read_text()
-    else:
-        raise ValueError(f"--config must be a JSON object or a .json file, got {text!r}")
-    try:
-        value = json.loads(src)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--config is not valid JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise ValueError("--config must be a JSON object")
-    return value
+from ..config_io import parse_json_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
