@@ -15,8 +15,9 @@ class Decision:
     lateral in {"LK", "LCL", "LCR"}, longitudinal in {"A", "M", "D"};
     ``action``: its first semantic action as the env's ``semantic`` action index (0..8);
     ``target_lane``: lane id the first layer steers to (SSC's reference lane);
-    ``ego_states``: the chosen rollout's ego states every ``dt`` (0.2 s) from the scene time,
-    a dict of arrays (K,) with keys t, x, y, heading, speed, accel, lane (world frame);
+    ``ego_states``: the chosen rollout's ego states every ``dt`` (0.2 s), a dict of arrays (K,)
+    with keys t (seconds relative to the scene time, t[0] = 0 is the current state), x, y,
+    heading, speed, accel, lane (world frame);
     ``agent_states``: the same rollout's other vehicles, dict of arrays (K, M) with keys x, y,
     heading, speed, plus ``length``, ``width``, ``ids`` of shape (M,);
     ``costs``: per evaluated sequence (name -> cost, inf if rejected); ``rejected``: name ->
