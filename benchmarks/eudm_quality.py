@@ -5,8 +5,9 @@
 
 Prints one row per (env, agent): collision rate (episodes that end in a collision), at-fault
 collision rate, mean speed [m/s] (over all policy steps), lane changes per km, and the median /
-p95 decision latency [ms] (wall clock of ``act``, measured inside the worker). Default env
-settings. Does not depend on ``epsilon_gym.eval``.
+p95 decision latency [ms] (wall clock of ``act``, measured inside the worker), the share of
+steps with a time-to-collision below 1.5 s and hard brakes (< -4 m/s^2) per km. Default env
+settings unless ``--env-config`` is given. Does not depend on ``epsilon_gym.eval``.
 """
 
 from __future__ import annotations
@@ -28,13 +29,14 @@ DEFAULT_AGENTS = "eudm,eudm-nocfb,mpdm,idm"
 def run_episode(task: tuple) -> dict:
     """One episode of ``agent`` on ``env_id`` with ``seed`` (and optional ``EudmConfig``
     overrides for the planner agents); returns its metrics."""
-    env_id, agent_name, seed, overrides = task
+    env_id, agent_name, seed, overrides = task[:4]
+    env_config = task[4] if len(task) > 4 else None
     import gymnasium as gym
 
     import epsilon_gym  # noqa: F401
     from epsilon_gym.agents import make_agent
 
-    env = gym.make(env_id)
+    env = gym.make(env_id, config=env_config or {})
     kwargs = {}
     if overrides and agent_name in ("eudm", "eudm-nocfb", "eudm-oracle", "mpdm"):
         from epsilon_gym.planners.eudm import EudmConfig
@@ -112,11 +114,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", metavar="PATH", help="also write the table as JSON")
     ap.add_argument("--config", default="", help="JSON dict of EudmConfig overrides (experiments)")
+    ap.add_argument("--env-config", default="", help="JSON dict of env config overrides (experiments)")
     args = ap.parse_args(argv)
     overrides = json.loads(args.config) if args.config else None
+    env_config = json.loads(args.env_config) if args.env_config else None
     envs = [e if "/" in e else f"epsilon_gym/{e}" for e in args.envs.split(",") if e]
     agents = [a for a in args.agents.split(",") if a]
-    tasks = [(e, a, s, overrides) for e in envs for a in agents for s in range(args.seed, args.seed + args.episodes)]
+    tasks = [(e, a, s, overrides, env_config) for e in envs for a in agents for s in range(args.seed, args.seed + args.episodes)]
     t0 = time.perf_counter()
     if args.workers > 1:
         with mp.get_context("spawn").Pool(args.workers) as pool:
