@@ -62,3 +62,15 @@ def test_shared_prefixes_equal_independent_rollouts():
     # lane changes reach their target lane
     q = [i for i in range(len(lon)) if lat[i].tolist() == [0, 1, 1, 1, 1]][0]
     assert a.ego_lane[-1, q] == 0
+
+
+def test_planning_road_keeps_every_reachable_lane():
+    from epsilon_gym.planners.eudm.world import planning_road
+    from epsilon_gym.traffic.road import Lane, RoadGeometry, straight_highway
+
+    assert len(planning_road(straight_highway(4), np.array([0, 1]), {})) == 4  # MOBIL may chain
+    ramp = Lane(points=np.array([[0.0, 20.0], [100.0, 16.0], [200.0, 12.0]]), left=2, ends=True)
+    road = RoadGeometry(straight_highway(3).lanes + (ramp,))
+    trimmed = planning_road(road, np.array([0, 1]), {})
+    assert len(trimmed) == 3 and trimmed.parallel_x  # the unused ramp is dropped
+    assert planning_road(road, np.array([3]), {}) is road

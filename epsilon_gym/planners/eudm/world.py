@@ -189,16 +189,20 @@ def oracle_world(scene: Scene, oracle_state: dict, p: Perception, key: np.ndarra
 
 
 def planning_road(road: RoadGeometry, lanes_used: np.ndarray, cache: dict) -> RoadGeometry:
-    """``road`` without its trailing lanes that no simulated vehicle is on and that no used
-    lane links to (e.g. an on-ramp nobody uses any more): the rollouts then project on fewer
-    lanes, and a road whose remaining lanes are straight takes ``lane_frame``'s fast path.
+    """``road`` without its trailing lanes that no simulated vehicle can reach from its lane
+    through left/right links (e.g. an on-ramp nobody is on any more): the rollouts then project
+    on fewer lanes, and a road whose remaining lanes are straight takes ``lane_frame``'s fast
+    path.
     Lane ids are unchanged. ``cache`` keeps the trimmed roads across calls."""
     n = len(road)
-    used = set(int(v) for v in np.unique(lanes_used))
-    keep = max(used) + 1 if used else n
-    for ln in range(keep):  # lanes reachable from a used lane stay
-        if ln in used:
-            keep = max(keep, road.lanes[ln].left + 1, road.lanes[ln].right + 1)
+    todo = [int(v) for v in np.unique(lanes_used)]
+    reach: set[int] = set()
+    while todo:  # every lane reachable through left/right links stays (MOBIL may chain)
+        ln = todo.pop()
+        if 0 <= ln < n and ln not in reach:
+            reach.add(ln)
+            todo += [road.lanes[ln].left, road.lanes[ln].right]
+    keep = max(reach) + 1 if reach else n
     if keep >= n:
         return road
     k = (id(road), keep)
