@@ -172,18 +172,21 @@ def key_world(p: Perception, key: np.ndarray, config: EudmConfig) -> Traffic:
 
 
 def oracle_world(scene: Scene, oracle_state: dict, p: Perception, key: np.ndarray) -> tuple[Traffic, np.ndarray]:
-    """The key vehicles with their TRUE parameters, lane targets and MOBIL flags from the
-    env's ``oracle_state()`` (``eudm-oracle`` only); the ego from the scene. Returns the
-    world and the true intentions of the key vehicles."""
+    """The key vehicles with their TRUE states, parameters and current lane targets (their
+    hidden intentions: cut-ins and lane changes under way) from the env's ``oracle_state()``
+    (``eudm-oracle`` only); the ego from the scene. MOBIL stays off: a MOBIL decision taken
+    in a world of only the key vehicles would differ from the env's (it sees all traffic),
+    and predicting vehicles that move out of the way makes the ego cut in. Returns the world
+    and the true intentions of the key vehicles."""
     true = oracle_state["traffic"]
     ids = scene.ids[key]
     tr = p.world.select(np.concatenate([[0], key + 1]))
     for name in ("v0", "a", "b", "T", "s0", "delta", "b_max", "gap_offset", "politeness",
                  "lc_threshold", "b_safe", "lookahead_time", "lc_delay"):
         getattr(tr, name)[1:] = np.asarray(getattr(true, name))[ids]
-    for name in ("x", "y", "heading", "speed", "accel", "target_lane", "lc_timer", "mobil",
-                 "accel_cmd", "lane"):
+    for name in ("x", "y", "heading", "speed", "accel", "target_lane", "accel_cmd", "lane"):
         getattr(tr, name)[1:] = np.asarray(getattr(true, name))[ids]
+    tr.mobil[1:] = False
     intentions = np.asarray(oracle_state["intentions"])[ids]
     return tr, intentions
 
