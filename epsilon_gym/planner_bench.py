@@ -1,11 +1,11 @@
 """``epsilon-gym bench planner``: decision latency of the behaviour planners on recorded scenes.
 
 Scenes are recorded by driving ``epsilon_gym/Highway-v0`` with the ``idm`` agent (seeded) and
-keeping, at every policy step, the scene cut down to its n nearest perceived vehicles when it
-has at least n (as if the sensor range ended at the n-th nearest vehicle); n = 10 uses the
-default traffic, n = 30 denser traffic (``vehicles_count`` 80, density 1.5, sensor range
-200 m). The scenes of one episode are kept in order, so each planner sees them as it would
-while driving (its previous-decision memory and tracking evolve). Each planner then runs
+keeping, every 3 s (at most 6 per episode, so that many episodes, lanes and traffic situations
+are covered), the scene cut down to its n nearest perceived vehicles when it has at least n
+(as if the sensor range ended at the n-th nearest vehicle); n = 10 uses the default traffic,
+n = 30 denser traffic (``vehicles_count`` 80, density 1.5, sensor range 200 m). The scenes of
+one episode are replayed in order to one planner object. Each planner then runs
 ``plan()`` on every scene, single-threaded, timed with ``time.perf_counter`` (wall clock) and
 ``time.process_time`` (CPU of this process; robust to other load on a shared machine).
 
@@ -40,9 +40,11 @@ def trim_scene(scene, n: int):
                    length=scene.length[keep], width=scene.width[keep])
 
 
-def record_scenes(n_vehicles: int, count: int, seed: int, max_episodes: int = 50) -> list[list]:
+def record_scenes(n_vehicles: int, count: int, seed: int, max_episodes: int = 100,
+                  every: int = 6, per_episode: int = 6) -> list[list]:
     """Episodes (lists, in time order) of scenes with exactly ``n_vehicles`` perceived
-    vehicles, ``count`` scenes in all."""
+    vehicles, ``count`` scenes in all: every ``every``-th policy step (from step 2), at most
+    ``per_episode`` per episode, so that the scenes cover many lanes and traffic situations."""
     import gymnasium as gym
 
     import epsilon_gym  # noqa: F401
@@ -54,13 +56,14 @@ def record_scenes(n_vehicles: int, count: int, seed: int, max_episodes: int = 50
     for ep in range(max_episodes):
         obs, info = env.reset(seed=seed + ep)
         agent.reset(env, seed + ep)
-        scenes, done = [], False
-        while not done and total + len(scenes) < count:
+        scenes, done, k = [], False, 0
+        while not done and total + len(scenes) < count and len(scenes) < per_episode:
             scene = env.unwrapped.perceive()
-            if scene.n >= n_vehicles:
+            if k >= 2 and (k - 2) % every == 0 and scene.n >= n_vehicles:
                 scenes.append(trim_scene(scene, n_vehicles))
             obs, _, term, trunc, info = env.step(agent.act(obs, info))
             done = term or trunc
+            k += 1
         if scenes:
             episodes.append(scenes)
             total += len(scenes)

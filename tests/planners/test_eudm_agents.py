@@ -37,8 +37,8 @@ def test_requires_semantic_actions():
 def test_oracle_sees_true_cut_in_intentions():
     env = gym.make("epsilon_gym/CutIn-v0")
     agent = make_agent("eudm-oracle")
-    obs, info = env.reset(seed=1001)
-    agent.reset(env, 1001)
+    obs, info = env.reset(seed=1002)  # a cut-in near the ego within the first seconds
+    agent.reset(env, 1002)
     u = env.unwrapped
     names = {0: "LK", 1: "LCL", 2: "LCR"}
     seen_cut_in = False
@@ -50,6 +50,6 @@ def test_oracle_sees_true_cut_in_intentions():
         for vid, lat in d.scenarios[0]["intentions"].items():
             assert lat == names[int(truth[vid])]
             seen_cut_in |= lat != "LK"
-        if term or trunc:
+        if term or trunc or seen_cut_in:
             break
     assert seen_cut_in

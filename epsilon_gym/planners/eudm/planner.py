@@ -5,8 +5,16 @@ One ``plan(scene)`` call: perceive (features, tracking, intention belief), selec
 take the ongoing action from the previous decision (kept in the planner), enumerate the
 DCP-tree, build the scenarios (CFB; or one most-likely scenario without it; or the true world
 for the oracle), roll everything out in one batch, cost it, reject colliding sequences and pick
-the lowest policy value. If every sequence is rejected, immediate lateral switches are tried
-(``emergency_branching``) and otherwise the least-bad sequence (latest, least likely collision).
+the lowest policy value.
+
+Reactive branching (this project's addition; EPSILON replans at 20 Hz, so keeping the ongoing
+action for the rest of a layer delays a swerve by at most 50 ms there, but by up to 1 s at the
+gym's 2 Hz): when a hazard is seen (an ego-lane vehicle ahead with a time-to-collision under
+``evasive_ttc`` or nearly standing, or a scenario with a vehicle moving into the ego's lane),
+the immediate lateral switches LLLLL/RRRRR x (A, M, D) join the tree's sequences in the same
+batch (``evasive_branching``). If every sequence is rejected, they are tried afterwards
+(``emergency_branching``), and otherwise the least-bad sequence (latest, least likely
+collision) is taken.
 
 The lane-change state is read from the scene: a lane change is in progress while the ego's
 target lane differs from its nearest lane; the planner remembers the lane it is changing to,
