@@ -22,7 +22,7 @@ def test_belief_follows_the_rule_softly():
         dict(lane=0, ds=20, speed=25, d=-0.6, d_dot=-0.8),  # drifting right (toward lane 1)
         dict(lane=2, ds=20, speed=25, d=0.6, d_dot=0.8),    # drifting left
         dict(lane=1, ds=40, speed=25),                       # lane keeping
-        dict(lane=0, ds=-30, speed=25, d=-0.2, d_dot=-0.5),  # ambiguous early drift
+        dict(lane=0, ds=-30, speed=25, d=0.0, d_dot=-0.5),   # ambiguous early drift
     ])
     assert np.argmax(probs[0]) == RIGHT and probs[0, RIGHT] > 0.9
     assert np.argmax(probs[1]) == LEFT and probs[1, LEFT] > 0.9
@@ -44,7 +44,7 @@ def test_noise_spreads_probability():
 
 def test_cfb_selects_the_drifting_vehicle_and_ignores_far_lane_keeper():
     scene, c, p, probs, key = _setup([
-        dict(lane=0, ds=15, speed=24, d=-0.15, d_dot=-0.6, id=5),  # left lane, drifting toward ego
+        dict(lane=0, ds=15, speed=24, d=0.0, d_dot=-0.5, id=5),  # left lane, starting to drift in
         dict(lane=2, ds=120, speed=26, id=8),                       # far, lane keeping
     ], ego_lane=1)
     assert set(scene.ids[key]) == {5, 8}
@@ -57,6 +57,11 @@ def test_cfb_selects_the_drifting_vehicle_and_ignores_far_lane_keeper():
     i5, i8 = list(scene.ids[key]).index(5), list(scene.ids[key]).index(8)
     assert {int(x) for x in intents[:, i5]} == {KEEP, RIGHT}
     assert set(intents[:, i8]) == {KEEP}  # never branched
+    # a clear drift (0.8 m/s toward the ego lane) is believed outright: one cut-in scenario
+    scene, c, p, probs, key = _setup([dict(lane=0, ds=15, speed=24, d=-0.2, d_dot=-0.8, id=5),
+                                      dict(lane=2, ds=120, speed=26, id=8)], ego_lane=1)
+    intents, prob = cfb.scenarios(probs[key], cfb.assess(scene, p, key, probs[key], c), c)
+    assert intents[0, list(scene.ids[key]).index(5)] == RIGHT
 
 
 def test_scenario_count_is_bounded():
@@ -81,13 +86,27 @@ def test_policy_value_penalises_the_worst_likely_branch():
     assert np.isclose(v2[0], 0.95 * 10 + 0.05 * 100)
 
 
-def test_tracked_belief_rises_fast_and_decays_slowly():
+def test_tracked_belief_rises_fast_and_fades_with_evidence():
     c = EudmConfig()
-    belief = cfb.IntentionBelief(c.cfb_release)
-    lane = np.array([0])
+    belief = cfb.IntentionBelief(c)
     s1 = make_scene([dict(lane=0, ds=20, speed=25, d=-0.6, d_dot=-1.0)], time=0.0)
     s2 = make_scene([dict(lane=0, ds=20, speed=25)], time=0.5)
-    p1 = belief.update(s1, lane, cfb.soft_intentions(perceive(s1, c), 0.0, c))
-    p2 = belief.update(s2, lane, cfb.soft_intentions(perceive(s2, c), 0.0, c))
+    p1 = belief.update(s1, perceive(s1, c))
+    p2 = belief.update(s2, perceive(s2, c))
+    fresh = cfb.soft_intentions(perceive(s2, c), 0.0, c)
     assert p1[0, RIGHT] > 0.9
-    assert 0.5 < p2[0, RIGHT] < p1[0, RIGHT]  # still suspect half a second later
+    assert fresh[0, RIGHT] < p2[0, RIGHT] < p1[0, RIGHT]  # memory of the cue, fading
+
+
+def test_noise_alone_does_not_raise_a_lane_keepers_belief():
+    c = EudmConfig(cfb_heading_std=0.02)
+    rng = np.random.default_rng(0)
+    belief = cfb.IntentionBelief(c)
+    worst = 0.0
+    for k in range(20):  # a lane keeper seen through 0.3 m / 0.02 rad noise
+        agents = [dict(lane=0, ds=20 + 12.5 * k, speed=25, d=rng.normal(0, 0.3),
+                       d_dot=25 * rng.normal(0, 0.02))]
+        s = make_scene(agents, time=0.5 * k, ego_s=500 + 12.5 * k, position_std=0.3)
+        post = belief.update(s, perceive(s, c))
+        worst = max(worst, post[0, RIGHT])
+    assert worst < 0.5

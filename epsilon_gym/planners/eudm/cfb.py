@@ -3,21 +3,22 @@ branches on, and how a policy is valued over the resulting scenarios.
 
 EPSILON describes CFB only in words (never released); this is the project's design.
 
-1. **Belief** over each perceived vehicle's lateral intention {LK, LCL, LCR}, a soft version of
-   EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s, mirrored for LCR; d and d_dot are the
-   offset from and lateral speed relative to the vehicle's nearest lane, left-positive):
-
-       p(LCL) = Phi((d + tau d_dot - 0.4) / sigma_d) * Phi((d_dot - 0.35) / sigma_v)
-
-   Testing the offset predicted ``tau`` = 0.4 s ahead flags a sharp cut-in one observation
-   earlier than the hard rule (a car steering in at 2 m/s is only 0.2 m off its lane centre
-   0.2 s after it starts). sigma_d and sigma_v add the perception noise (``scene.position_std``;
-   the lateral-speed std from the assumed heading noise, fused with tracked offset differences)
-   to a small softness, so noise spreads probability instead of flipping a hard rule. A floor
-   ``cfb_prior`` keeps every available lane change possible; unavailable sides get 0. Over time
-   (tracking by id) the belief rises at once and decays with ``cfb_release`` per second
-   ("fast attack, slow release"), so a driver that looked like cutting in stays suspect briefly
-   while one noisy frame cannot hide it; a lane change to a new nearest lane resets the track.
+1. **Belief** over each perceived vehicle's lateral intention {LK, LCL, LCR}: a Bayes filter
+   (hidden Markov model) over the three hypotheses, fed at every call with the vehicle's
+   offset d from its nearest lane centre and lateral speed d_dot (left-positive). It is a soft,
+   noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s): lane keeping
+   explains a lateral speed that brings the car back to its centre, d_dot ~ N(-d / 1.5 s,
+   sigma_K^2) with sigma_K = 0.35 / 2 m/s (EPSILON's threshold is its 2-sigma bound), while
+   a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its side. Perception noise enters both
+   variances: the lateral-speed std (heading noise ``cfb_heading_std`` x speed, fused with the
+   tracked offset difference, whose std comes from ``scene.position_std``) and the offset's
+   ``position_std`` / 1.5 s. So a sharp cut-in (d_dot of 1.5 m/s while still near its lane
+   centre) is believed at once, a slow early drift gets a moderate probability, and noise that
+   a hard rule would flip on only moves the belief a little. Tracks (by id) carry the belief
+   over time with transition rates (a lane keeper starts a change at ``cfb_start_rate``, a
+   change ends after ``cfb_lc_duration`` on average); a new track starts from the prior
+   (``cfb_prior`` per available side); a vehicle whose nearest lane changed restarts.
+   Unavailable sides always get 0.
 2. **Preliminary safety assessment** (open loop, per key vehicle and intention, vectorised):
    the vehicle moves at constant speed and laterally toward its intended lane centre at
    max(|d_dot|, 1 m/s); the ego drives at constant speed in its lane, or in a neighbour lane
@@ -50,11 +51,6 @@ from .config import EudmConfig
 from .world import Perception, intention_targets
 
 
-def _phi(x: np.ndarray) -> np.ndarray:
-    """Standard normal CDF (logistic approximation, max error 0.01)."""
-    return 1.0 / (1.0 + np.exp(-1.702 * np.clip(x, -30.0, 30.0)))
-
-
 def rule_intentions(p: Perception, c: EudmConfig) -> np.ndarray:
     """EPSILON's deterministic rule (one intention per vehicle, (n,))."""
     left = (p.d > c.lat_offset_th) & (p.d_dot > c.lat_vel_th) & p.left_ok
@@ -69,49 +65,73 @@ def one_hot(intentions: np.ndarray) -> np.ndarray:
     return out
 
 
+def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> np.ndarray:
+    """Likelihood (n, 3) of each vehicle's observed lateral speed under (LK, LCL, LCR); 0 for
+    a side without a lane."""
+    tau = c.cfb_return_time
+    obs_var = p.d_dot_std**2 + (position_std / tau) ** 2
+    var_k = (0.5 * c.lat_vel_th) ** 2 + obs_var
+    var_lc = c.cfb_lc_lat_std**2 + obs_var
+
+    def gauss(x, mean, var):
+        return np.exp(-0.5 * (x - mean) ** 2 / var) / np.sqrt(var)
+
+    lk = gauss(p.d_dot, -p.d / tau, var_k)
+    ll = np.where(p.left_ok, gauss(p.d_dot, c.cfb_lc_lat_speed, var_lc), 0.0)
+    lr = np.where(p.right_ok, gauss(p.d_dot, -c.cfb_lc_lat_speed, var_lc), 0.0)
+    return np.column_stack([lk, ll, lr]) + 1e-300
+
+
+def prior_belief(p: Perception, c: EudmConfig) -> np.ndarray:
+    """(n, 3) prior: ``cfb_prior`` per available side."""
+    pl = np.where(p.left_ok, c.cfb_prior, 0.0)
+    pr = np.where(p.right_ok, c.cfb_prior, 0.0)
+    return np.column_stack([1.0 - pl - pr, pl, pr])
+
+
 def soft_intentions(p: Perception, position_std: float, c: EudmConfig) -> np.ndarray:
-    """Instantaneous belief (n, 3) over (LK, LCL, LCR) from offsets and lateral speeds."""
-    tau = c.cfb_predict_time
-    sd = np.sqrt(c.cfb_softness_d**2 + position_std**2 + (tau * p.d_dot_std) ** 2)
-    sv = np.sqrt(c.cfb_softness_v**2 + p.d_dot_std**2)
-    d_hat = p.d + tau * p.d_dot
-    pl = _phi((d_hat - c.lat_offset_th) / sd) * _phi((p.d_dot - c.lat_vel_th) / sv)
-    pr = _phi((-d_hat - c.lat_offset_th) / sd) * _phi((-p.d_dot - c.lat_vel_th) / sv)
-    pl = np.where(p.left_ok, c.cfb_prior + (1.0 - 2.0 * c.cfb_prior) * pl, 0.0)
-    pr = np.where(p.right_ok, c.cfb_prior + (1.0 - 2.0 * c.cfb_prior) * pr, 0.0)
-    return np.column_stack([np.clip(1.0 - pl - pr, 0.0, 1.0), pl, pr])
+    """One-shot belief (n, 3): prior x likelihood, normalised (no tracking)."""
+    b = prior_belief(p, c) * intention_likelihood(p, position_std, c)
+    return b / b.sum(axis=1, keepdims=True)
 
 
 class IntentionBelief:
-    """Belief tracked by vehicle id: rises with the instantaneous belief at once and decays
-    by ``release`` per second (see the module docstring); new lane -> reset."""
+    """The belief filter over tracked ids (module docstring, 1)."""
 
-    def __init__(self, release: float = 0.6, max_gap: float = 1.5) -> None:
-        self.release = release
+    def __init__(self, config: EudmConfig, max_gap: float = 1.5) -> None:
+        self.config = config
         self.max_gap = max_gap
         self.reset()
 
     def reset(self) -> None:
         self.ids = np.zeros(0, dtype=np.int64)
-        self.data = np.zeros((0, 4))  # time, lane, p_left, p_right
+        self.data = np.zeros((0, 5))  # time, lane, belief (K, L, R)
 
-    def update(self, scene: Scene, lane: np.ndarray, inst: np.ndarray) -> np.ndarray:
+    def update(self, scene: Scene, p: Perception) -> np.ndarray:
+        """The posterior (n, 3) of the scene's vehicles after this observation."""
+        c = self.config
         ids = np.asarray(scene.ids, dtype=np.int64)
-        out = inst.copy()
+        prior = prior_belief(p, c)
         if len(self.ids) and len(ids):
             pos = np.clip(np.searchsorted(self.ids, ids), 0, len(self.ids) - 1)
             prev = self.data[pos]
             gap = scene.time - prev[:, 0]
-            seen = (self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap) & (prev[:, 1] == lane)
-            decay = np.where(seen, self.release ** np.maximum(gap, 0.0), 0.0)
-            pl = np.where(inst[:, 1] > 0, np.maximum(inst[:, 1], prev[:, 2] * decay), 0.0)
-            pr = np.where(inst[:, 2] > 0, np.maximum(inst[:, 2], prev[:, 3] * decay), 0.0)
-            scale = np.maximum(pl + pr, 1.0)  # keep p_left + p_right <= 1
-            out = np.column_stack([1.0 - (pl + pr) / scale, pl / scale, pr / scale])
+            seen = (self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap) & (prev[:, 1] == p.lane)
+            dt = np.where(seen, gap, 0.0)[:, None]
+            start = 1.0 - np.exp(-c.cfb_start_rate * dt)  # K -> L and K -> R each
+            end = 1.0 - np.exp(-dt / c.cfb_lc_duration)  # L -> K, R -> K
+            b = prev[:, 2:]
+            pred = np.column_stack([b[:, 0] * (1.0 - 2.0 * start[:, 0]) + (b[:, 1] + b[:, 2]) * end[:, 0],
+                                    b[:, 1] * (1.0 - end[:, 0]) + b[:, 0] * start[:, 0],
+                                    b[:, 2] * (1.0 - end[:, 0]) + b[:, 0] * start[:, 0]])
+            pred = np.where(prior > 0, pred, 0.0)
+            prior = np.where(seen[:, None], pred / pred.sum(axis=1, keepdims=True), prior)
+        post = prior * intention_likelihood(p, scene.position_std, c)
+        post /= post.sum(axis=1, keepdims=True)
         order = np.argsort(ids)
         self.ids = ids[order]
-        self.data = np.column_stack([np.full(len(ids), scene.time), lane, out[:, 1], out[:, 2]])[order]
-        return out
+        self.data = np.column_stack([np.full(len(ids), scene.time), p.lane, post])[order]
+        return post
 
 
 @dataclass

@@ -34,18 +34,21 @@ class EudmConfig:
     # ---- agent model in the rollouts (EPSILON sim.agent, PLANNER_DEFAULT_AGENT) ---------------
     agent_params: dict = field(default_factory=lambda: dict(PLANNER_DEFAULT_AGENT))
     agent_lc_lookahead_time: float = 1.0   # [s] pure-pursuit look-ahead of a lane-changing agent
-    agent_decel_horizon: float = 5.0       # [s] braking agent: v0 = max(0, v + a * horizon)
+    agent_decel_horizon: float = 2.0       # [s] braking agent: v0 = max(0, v + a * horizon)
+                                           # (EPSILON uses its horizon; from 0.5 s speed
+                                           # differences that over-predicts brief braking)
     agent_accel_deadband: float = 0.5      # [m/s^2] |a_est| below this counts as 0
     # ---- lateral intention rule (EPSILON NaiveRuleBasedLateralBehaviorPrediction) -------------
     lat_offset_th: float = 0.4      # [m]  d > 0.4 ...
     lat_vel_th: float = 0.35        # [m/s] ... and d-dot > 0.35 -> LCL (mirrored for LCR)
     # ---- CFB (this project's design, see cfb.py) ---------------------------------------------
-    cfb_softness_d: float = 0.15    # [m] noise-free softness of the offset condition
-    cfb_softness_v: float = 0.15    # [m/s] noise-free softness of the lateral-speed condition
-    cfb_predict_time: float = 0.4   # [s] offset tested at d + d_dot * t (early cut-in cue)
+    cfb_return_time: float = 1.5    # [s] lane keeping: d_dot ~ -d / this (back to the centre)
+    cfb_lc_lat_speed: float = 1.0   # [m/s] mean |d_dot| of a lane change
+    cfb_lc_lat_std: float = 0.6     # [m/s] its spread
     cfb_heading_std: float = 0.0    # [rad] assumed heading noise (the Scene does not carry it)
-    cfb_prior: float = 0.01         # floor probability of each available lane change
-    cfb_release: float = 0.6        # belief decay per second once the cue is gone (tracking)
+    cfb_prior: float = 0.05         # prior probability of each available lane change
+    cfb_start_rate: float = 0.05    # [1/s] rate at which a lane keeper starts a lane change
+    cfb_lc_duration: float = 3.0    # [s] mean duration of a lane change (its end rate)
     cfb_branch_prob: float = 0.1    # an intention is branched on if its probability >= this
     cfb_max_risky: int = 2          # vehicles branched on
     cfb_max_scenarios: int = 4      # scenarios kept (most probable, renormalised)

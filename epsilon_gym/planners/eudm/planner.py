@@ -103,7 +103,7 @@ class EudmPlanner:
         self.oracle = oracle
         self.seed = seed
         self.tracker = Tracker()
-        self.belief = cfb.IntentionBelief(self.config.cfb_release)
+        self.belief = cfb.IntentionBelief(self.config)
         self._roads: dict = {}
         self.reset(seed)
 
@@ -127,7 +127,7 @@ class EudmPlanner:
         if self.oracle:
             probs = cfb.one_hot(cfb.rule_intentions(p, c))
         elif self.use_cfb:
-            probs = self.belief.update(scene, p.lane, cfb.soft_intentions(p, scene.position_std, c))
+            probs = self.belief.update(scene, p)
         else:
             probs = cfb.one_hot(cfb.rule_intentions(p, c))
         key = select_key_vehicles(scene, p, c, probs)
