@@ -88,9 +88,9 @@ def test_cut_in_happens_in_cutin_env():
                 cut_ins.append(ev)
                 assert 2.0 < ev["gap"] < 20.0
     assert len(cut_ins) >= 3
-    # the cutting vehicle really ends up in the ego's lane ahead of the ego
-    u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0, {"duration": 30})
-    assert any(ev["type"] == "cut_in" for ev in u.events) or len(cut_ins) >= 3
+    # no cut-ins without cut-in drivers
+    u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0, {"cut_in_rate": 0.0})
+    assert not any(ev["type"] == "cut_in" for ev in u.events)
 
 
 def test_cut_in_vehicle_enters_ego_lane():
