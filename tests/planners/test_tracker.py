@@ -117,3 +117,28 @@ def test_stale_previous_plan_is_dropped_when_the_decision_brakes():
     dec.agent_states = ag
     assert fallback_trajectory(lead, None, lead.time)[1] == "comfort_stop"
     assert fallback_trajectory(lead, None, lead.time, decision=dec)[1] == "max_brake"
+
+
+def test_fallback_never_brakes_softer_than_the_decision():
+    """A decision that brakes at 5 m/s^2 (a cut-in) must not become a 3 m/s^2 comfort stop,
+    even with nothing ahead to hit in the constant-velocity check; a gently braking decision
+    still gets the comfort stop."""
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 200.0, 20.0)])
+    hard = make_decision(scene, accel=-5.0)
+    traj, kind = fallback_trajectory(scene, None, scene.time, decision=hard)
+    assert kind == "max_brake" and traj.accel[0] == pytest.approx(-5.0)
+    gentle = make_decision(scene, accel=-2.5)
+    assert fallback_trajectory(scene, None, scene.time, decision=gentle)[1] == "comfort_stop"
+
+
+def test_hold_period_matters_for_tracking_a_hard_brake():
+    """Tracking a 5 m/s^2 stop that starts 1 s into the plan: holding each action for 0.1 s
+    follows the planned speed more closely than holding it for 0.5 s (the env's default)."""
+    t = np.arange(0.0, 8.0 + 1e-9, 0.05)
+    speed = np.clip(20.0 - 5.0 * (t - 1.05), 0.0, 20.0)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * 0.05)])
+    z = np.zeros_like(t)
+    traj = Trajectory(t=t, x=x, y=z + 4.0, heading=z, speed=speed, accel=np.gradient(speed, t),
+                      curvature=z, meta={"t0": 0.0})
+    err = {hold: _drive(traj, 0.0, 4.0, 0.0, 20.0, 4.0, hold=hold)[1].max() for hold in (0.1, 0.5)}
+    assert err[0.1] < 0.5 * err[0.5]

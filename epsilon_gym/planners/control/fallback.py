@@ -1,7 +1,9 @@
 """Fallback trajectories when the motion planner fails: keep, stop comfortably, or brake hard.
 
 Order (issue 4): the previous trajectory if it is still valid; else a comfortable stop along
-the current lane (``comfort_decel``) if it hits no vehicle ahead; else maximum braking
+the current lane (``comfort_decel``) if it hits no vehicle ahead and brakes at least about as
+hard as the decision's ego rollout (the speed test below: a decision that brakes at 5 m/s^2
+for a cut-in must not become a 3 m/s^2 stop); else maximum braking
 (``max_decel``, the continuous action's limit). Vehicles behind are ignored for the two stops:
 braking cannot avoid them.
 
@@ -151,7 +153,10 @@ def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                                  ahead_only=previous.meta.get("planner") == "fallback"):
             return previous, "previous"
     stop = stop_trajectory(scene, cfg.comfort_decel, cfg.sample_dt, "comfort_stop")
-    if not collides(scene, stop, 0.0, min(cfg.check_horizon, float(stop.t[-1])), cfg.margin,
-                    ahead_only=True, dt=cfg.check_dt, decision=decision):
+    horizon = min(cfg.check_horizon, float(stop.t[-1]))
+    if not (decision is not None and _faster_than_decision(stop, 0.0, horizon, decision, now,
+                                                           cfg.speed_tolerance)) \
+            and not collides(scene, stop, 0.0, horizon, cfg.margin, ahead_only=True,
+                             dt=cfg.check_dt, decision=decision):
         return stop, "comfort_stop"
     return stop_trajectory(scene, cfg.max_decel, cfg.sample_dt, "max_brake"), "max_brake"
