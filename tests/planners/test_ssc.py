@@ -138,7 +138,10 @@ def test_bad_input_and_qp_failure_are_typed():
     assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=es)).failure is SscFailure.BAD_INPUT
     short = {k: v[:1] for k, v in dec.ego_states.items()}
     assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=short)).failure is SscFailure.BAD_INPUT
-    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9), emergency_qp=None)
+    # brake_step off: the start acceleration (0) then differs from the seed's braking, so the
+    # nominal curve is not already feasible and one iteration cannot meet the tolerances
+    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9), emergency_qp=None,
+                        brake_step=np.inf)
     res = SscPlanner(starved).plan(scene, make_decision(scene, target_lane=0))
     assert res.failure is SscFailure.QP_FAILED and res.status and res.cubes
 
@@ -232,5 +235,37 @@ def test_blocked_lane_change_falls_back_to_lane_keeping():
     res = SscPlanner().plan(scene, make_decision(scene, target_lane=0))  # a car alongside
     assert res.ok and res.message.startswith("lane keeping instead")
     assert np.all(np.abs(res.trajectory.y - 4.0) < 0.3) and res.trajectory.meta["ref_lane"] == 1
-    strict = SscPlanner(SscConfig(lane_keeping_retry=False)).plan(scene, make_decision(scene, target_lane=0))
+    strict = SscPlanner(SscConfig(lane_keeping_retry=False, emergency_stop=None)).plan(
+        scene, make_decision(scene, target_lane=0))
     assert not strict.ok and strict.failure in (SscFailure.INFEASIBLE_CORRIDOR, SscFailure.QP_FAILED)
+
+
+def test_start_acceleration_steps_to_the_decisions_hard_braking():
+    """The continuous actuator has no lag: when the behaviour planner brakes 5 m/s^2 and the
+    ego does not brake yet, the plan starts braking at once (not after a jerk-limited ramp);
+    a decision braking only a little harder than the ego keeps the measured start."""
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 200.0, 20.0)])
+    hard = make_decision(scene, accel=-5.0)
+    res = SscPlanner().plan(scene, hard)
+    assert res.ok and res.trajectory.accel[0] == pytest.approx(-5.0, abs=0.05)
+    assert np.all(res.trajectory.accel[:5] < -3.5)  # first 0.2 s
+    ramp = SscPlanner(SscConfig(brake_step=np.inf)).plan(scene, hard)
+    assert ramp.ok and ramp.trajectory.accel[0] == pytest.approx(0.0, abs=0.05)
+    gentle = SscPlanner().plan(scene, make_decision(scene, accel=-1.5))
+    assert gentle.ok and gentle.trajectory.accel[0] == pytest.approx(0.0, abs=0.05)
+
+
+def test_emergency_stop_brakes_and_swerves_around_a_vehicle_stopped_ahead():
+    """A car stopped 30 m ahead, 1.2 m right of the lane centre, and a decision that keeps the
+    speed: braking straight at 5 m/s^2 from 20 m/s needs 40 m, so the decision's corridor
+    fails; the emergency stop brakes fully and its seeds move left around the car."""
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 130.0, 0.0, -1.2)])
+    dec = make_decision(scene, accel=0.0)
+    assert not SscPlanner(SscConfig(emergency_stop=None)).plan(scene, dec).ok
+    res = SscPlanner().plan(scene, dec)
+    assert res.ok and res.message.startswith("emergency stop")
+    tr = res.trajectory
+    assert tr.accel[0] == pytest.approx(-5.0, abs=0.05) and tr.speed[-1] < 0.1
+    assert not boxes_overlap(tr.x, tr.y, tr.heading, scene.ego.length, scene.ego.width, scene.x[0],
+                             scene.y[0], scene.heading[0], scene.length[0], scene.width[0]).any()
+    assert np.max(np.abs(tr.y - scene.ego.y)) > 0.5  # it did swerve

@@ -2,7 +2,7 @@
 
 Frame: Frenet of the decision's target lane (EUDM's reference lane), s local to the ego's start
 inside the QP. Start state: the measured ego state (position, s-dot, d-dot, s-ddot from the
-applied acceleration) with d-ddot taken from the previous plan at this time (the ego state
+applied acceleration, or the decision's harder braking: the actuator has no lag) with d-ddot taken from the previous plan at this time (the ego state
 carries no lateral acceleration); replanning from the measured state keeps the loop closed
 with a real tracker (EPSILON replans from the previous trajectory, which assumes perfect
 tracking). Every failure returns a typed ``SscResult``; ``plan`` never raises on a scene.
@@ -11,7 +11,8 @@ in its lane: keeping that gap is their duty; when the decision keeps the lane, e
 behind, with the corridor held inside the lane), and, if the start itself is blocked, once more
 with the bare footprint (no margins), before the failure is reported. A QP that fails is
 retried once with wider lateral bounds (``emergency_qp``); a lane change that still fails
-becomes lane keeping (``plan``).
+becomes lane keeping, and what still fails becomes an emergency stop in the ego's lane whose
+seeds may be moved sideways around a vehicle stopping ahead (``plan``, ``braking_decision``).
 
 OSQP (1.1.3). What made it converge (measured on recorded and synthetic scenes, ``bench.py``):
 (1) the QP is solved for the *deviation* from a C2 quintic-Hermite nominal through the seed
@@ -30,6 +31,7 @@ from the previous trajectory refitted onto the new pieces (primal) and its last 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from enum import Enum
@@ -60,9 +62,17 @@ class SscConfig:
     """Grid, corridor and QP settings; ``tight_grid``: the margin-free grid tried when the
     start itself is blocked (None: no retry); ``emergency_qp``: the wider dynamic bounds of a second
     QP tried when the first fails (None: no retry; s-ddot stays within the actuator's -5);
-    output sampling ``sample_dt`` [s]; ``max_horizon`` [s] caps the seed horizon;
+    output sampling ``sample_dt`` [s]; ``brake_step`` [m/s^2]: the start acceleration steps down
+    to the decision's first-step acceleration when that brakes harder than the measured one by
+    more than this (``_prepare``); ``max_horizon`` [s] caps the seed horizon;
     ``warm_start`` re-uses the previous cycle's solution; ``lane_keeping_retry`` plans lane
-    keeping when a lane change fails."""
+    keeping when a lane change fails; ``emergency_stop``: the corridor settings (wider sideways
+    seed repair; the corridor may be truncated once the ego has stopped, as a stopped ego need
+    not foresee 5 s) of the last tries when everything else fails: a full stop in the ego's lane
+    at the QP's ``a_min`` that also moves sideways by each of ``emergency_shifts`` [m] (d,
+    left-positive) in turn, with the grid's margins and then with the bare footprint, the
+    first that plans winning (brake and swerve around a vehicle stopping ahead; None: no
+    such tries)."""
 
     grid: GridConfig = field(default_factory=GridConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
@@ -71,7 +81,11 @@ class SscConfig:
         noise_sigmas=0.0, margin_s=0.0, margin_d=0.0, heading_allowance=0.0, static_margin_d=0.0))
     emergency_qp: QpConfig | None = field(default_factory=lambda: QpConfig(
         a_max=3.0, d_acc_max=3.5, heading_ratio=0.35, refine=False))
+    emergency_stop: CorridorConfig | None = field(default_factory=lambda: CorridorConfig(
+        seed_shift_max=1.6))
+    emergency_shifts: tuple[float, ...] = (0.0, 1.0, -1.0, 1.6, -1.6)
     sample_dt: float = 0.05
+    brake_step: float = 2.0
     max_horizon: float = 5.0
     warm_start: bool = True
     lane_keeping_retry: bool = True
@@ -129,26 +143,46 @@ class SscPlanner:
         then says so in ``message`` ("lane keeping instead of ...")."""
         res = self._plan_once(scene, decision)
         ego_lane = scene.ego.lane
-        if res.ok or res.failure is SscFailure.BAD_INPUT or not self.config.lane_keeping_retry \
-                or decision.target_lane == ego_lane or not 0 <= ego_lane < len(scene.road):
+        if res.ok or res.failure is SscFailure.BAD_INPUT or not 0 <= ego_lane < len(scene.road):
             return res
-        lk = lane_keeping_decision(scene, decision)
-        if lk is None:
-            return res
-        res2 = self._plan_once(scene, lk)
-        for k, v in res.timing_ms.items():
-            res2.timing_ms[k] = res2.timing_ms.get(k, 0.0) + v
-        if not res2.ok:
-            res.timing_ms = res2.timing_ms
-            return res
-        why = res.failure.value if res.failure is not None else "failure"
-        res2.message = f"lane keeping instead of the lane change ({why}: {res.message})" + (
-            f"; {res2.message}" if res2.message else "")
-        return res2
+        cfg = self.config
+        tries = []
+        if cfg.lane_keeping_retry and decision.target_lane != ego_lane:
+            tries.append(("lane keeping instead of the lane change",
+                          lambda: lane_keeping_decision(scene, decision), cfg.corridor, cfg.grid))
+        if cfg.emergency_stop is not None:
+            # the corridor may end once the ego has stopped, not before
+            t_stop = max(scene.ego.speed, 0.0) / -cfg.qp.a_min
+            stop_corridor = dataclasses.replace(
+                cfg.emergency_stop, min_horizon=min(cfg.emergency_stop.min_horizon, t_stop + 0.4))
+            for gcfg, margins in ((cfg.grid, ""), (cfg.tight_grid, ", bare footprint")):
+                for shift in cfg.emergency_shifts if gcfg is not None else ():
+                    tries.append((f"emergency stop (swerve {shift:+.1f} m{margins}) instead of the decision",
+                                  lambda shift=shift: braking_decision(scene, decision, -cfg.qp.a_min, shift),
+                                  stop_corridor, gcfg))
+        timing = dict(res.timing_ms)
+        for what, make, corridor, grid_cfg in tries:
+            alt = make()
+            if alt is None:
+                continue
+            res2 = self._plan_once(scene, alt, corridor, grid_cfg)
+            for k, v in res2.timing_ms.items():
+                timing[k] = timing.get(k, 0.0) + v
+            if res2.ok:
+                why = res.failure.value if res.failure is not None else "failure"
+                res2.message = f"{what} ({why}: {res.message})" + (
+                    f"; {res2.message}" if res2.message else "")
+                res2.timing_ms = timing
+                return res2
+        res.timing_ms = timing
+        return res
 
-    def _plan_once(self, scene: Scene, decision: Decision) -> SscResult:
+    def _plan_once(self, scene: Scene, decision: Decision, corridor: CorridorConfig | None = None,
+                   grid_cfg: GridConfig | None = None) -> SscResult:
         t_start = time.perf_counter()
         cfg = self.config
+        corridor = corridor or cfg.corridor
+        grid_cfg = grid_cfg or cfg.grid
         timing = {"prepare": 0.0, "grid": 0.0, "corridor": 0.0, "qp": 0.0, "output": 0.0}
         try:
             prep = self._prepare(scene, decision)
@@ -162,12 +196,12 @@ class SscPlanner:
         t0 = time.perf_counter()
         timing["prepare"] = 1e3 * (t0 - t_start)
         grid = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
-                          float(np.max(seeds[:, 0])), n_layers, cfg.grid, d_ego=start[3],
+                          float(np.max(seeds[:, 0])), n_layers, grid_cfg, d_ego=start[3],
                           d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
         t1 = time.perf_counter()
         timing["grid"] = 1e3 * (t1 - t0)
         limits = _speed_limits(grid, scene, seeds)
-        cor = build_corridor(grid, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+        cor = build_corridor(grid, seeds, seed_sd, limits, max(start[1], 0.0), corridor)
         t2 = time.perf_counter()
         timing["corridor"] = 1e3 * (t2 - t1)
         note = ""
@@ -177,7 +211,7 @@ class SscPlanner:
             # Boxed in at the start (within the margins of a vehicle now): retry with the bare
             # footprint, no extra margins, so the ego can still creep out.
             keep = ref_id == scene.ego.lane
-            tries = [(cfg.grid, "vehicles behind ignored" if keep else "followers ignored")]
+            tries = [(grid_cfg, "vehicles behind ignored" if keep else "followers ignored")]
             if cfg.tight_grid is not None and cor.failure.startswith("seeds 0-1"):
                 tries.append((cfg.tight_grid, "bare footprint, no margins"))
             first_failure, cor = cor.failure, None
@@ -186,7 +220,7 @@ class SscPlanner:
                                    float(np.max(seeds[:, 0])), n_layers, gcfg, d_ego=start[3],
                                    ignore_followers=True, ignore_behind=keep,
                                    d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
-                cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), cfg.corridor)
+                cor2 = build_corridor(grid2, seeds, seed_sd, limits, max(start[1], 0.0), corridor)
                 if cor2.failure is None:
                     grid, cor, note = grid2, cor2, what
                     break
@@ -290,6 +324,13 @@ class SscPlanner:
         sd0 = max(ego.speed * np.cos(dpsi0) / q0, 0.0)
         dd0 = ego.speed * np.sin(dpsi0)
         a_eff = ego.accel if ego.speed > 0.1 or ego.accel > 0.0 else 0.0  # braking at rest does nothing
+        # The continuous actuator applies a new acceleration at once: when the behaviour planner
+        # brakes harder than the ego does now (a cut-in, a braking leader), start from its
+        # braking instead of ramping down to it under the jerk cost.
+        a_dec = np.asarray(es.get("accel", ()), dtype=float).reshape(-1)
+        if len(a_dec) > 1 and np.isfinite(a_dec[1]) and ego.speed > 0.1 \
+                and a_dec[1] < a_eff - cfg.brake_step:
+            a_eff = max(float(a_dec[1]), cfg.qp.a_min)
         sdd0 = a_eff * np.cos(dpsi0)
         # lateral acceleration (the previous plan's), faded out toward standstill, where the
         # heading bound |d'| <= ratio s' leaves no room for it
@@ -364,7 +405,6 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     """The decision's ego rollout projected onto the ego's current lane: the same progress s(t)
     along it, the lateral offset returning to the lane centre over ``settle`` [s] (quintic
     smoothstep); agents unchanged. None when the rollout has no usable samples."""
-    import dataclasses
 
     lane = scene.road.lanes[scene.ego.lane]
     es = decision.ego_states
@@ -382,6 +422,33 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     new = dict(es)
     new.update(x=x, y=y, heading=h, lane=np.full(len(t), scene.ego.lane))
     seq = [("LK", lon) for _, lon in decision.sequence] if decision.sequence else []
+    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego_states=new, sequence=seq)
+
+
+def braking_decision(scene: Scene, decision: Decision, decel: float,
+                     shift: float = 0.0) -> Decision | None:
+    """A full stop at ``decel`` [m/s^2] along the ego's current lane, its lateral offset moving
+    by ``shift`` [m] (d, left-positive; quintic smoothstep over 80 % of the stopping time,
+    0.6-2 s: sideways motion needs forward speed), on the decision's sample times; agents
+    unchanged. None without usable samples."""
+
+    lane = scene.road.lanes[scene.ego.lane]
+    try:
+        t = _relative_times(np.asarray(decision.ego_states["t"], float), scene.time, decision.dt)
+    except (KeyError, ValueError, TypeError):
+        return None
+    if len(t) < 2 or decel <= 0:
+        return None
+    s0, d0 = (float(a) for a in to_frenet(lane, scene.ego.x, scene.ego.y))
+    v0 = max(scene.ego.speed, 0.0)
+    tm = np.minimum(t, v0 / decel)
+    s = s0 + v0 * tm - 0.5 * decel * tm * tm
+    u = np.clip(t / float(np.clip(0.8 * v0 / decel, 0.6, 2.0)), 0.0, 1.0)
+    x, y, h = to_cartesian(lane, s, d0 + shift * u**3 * (10 - 15 * u + 6 * u * u))
+    new = dict(decision.ego_states)
+    new.update(x=x, y=y, heading=h, speed=v0 - decel * tm, accel=np.where(t < v0 / decel, -decel, 0.0),
+               lane=np.full(len(t), scene.ego.lane))
+    seq = [("LK", "D")] * len(decision.sequence)
     return dataclasses.replace(decision, target_lane=scene.ego.lane, ego_states=new, sequence=seq)
 
 
