@@ -1,12 +1,26 @@
 """The full EPSILON expert ``eudm+ssc``: EUDM decides, SSC plans, a tracker drives.
 
-Acts in the env's ``continuous`` action space (``{"action": {"type": "continuous"}}``). Each
-step: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
+Acts in the env's ``continuous`` action space at 10 Hz (``env_config``: continuous actions,
+``policy_frequency`` 10; the traffic is unchanged). The continuous action is a raw
+acceleration and steering angle *held* for a policy period, so unlike the ``semantic`` action
+(whose IDM keeps following the leader at the simulation rate) nothing reacts between two
+actions: at the env's default 2 Hz a cut-in starting just after an action met the ego's
+reaction up to 0.5 s late, and the tracker held a smoothed mean of the planned braking. So
+the tracker runs every 0.1 s, while planning runs every ``replan_period`` [s] (0.5 s, EUDM's
+usual rate) or at once when the current trajectory is in conflict with the scene (a vehicle
+ahead, predicted at constant velocity, inside its footprint within ``conflict_horizon`` [s])
+or the last cycle had to fall back.
+
+A planning cycle: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
 ``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
 trajectory if still valid against the scene and the decision, else a comfortable stop, else
-maximum braking; see ``planners/control/fallback.py``); the tracker turns
-the trajectory into ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
-result, the fallback kind (None when SSC succeeded) and timings [ms].
+maximum braking; see ``planners/control/fallback.py``). SSC's own last resort, an emergency
+stop that may swerve around a vehicle stopping ahead, is reported as the fallback kind
+``"emergency_stop"``. Every step the tracker turns the
+current trajectory into ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
+result, the fallback kind (None when SSC succeeded), whether this step ``replanned`` (and
+why: ``replan_reason``) and timings [ms]; between planning cycles it keeps the last cycle's
+decision and result.
 """
 
 from __future__ import annotations
@@ -17,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ..planners.control.fallback import FallbackConfig, fallback_trajectory
+from ..planners.control.fallback import FallbackConfig, collides, fallback_trajectory
 from ..planners.control.tracker import TrackerConfig, TrajectoryTracker
 from ..planners.ssc.planner import SscConfig, SscPlanner, lane_keeping_decision
 from ..traffic.frenet import to_cartesian
@@ -30,20 +44,27 @@ CUBE_COLORS = np.array([[40, 200, 230], [60, 230, 90]], dtype=np.uint8)
 class EudmSscAgent:
     """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
     ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back;
-    ``lc_hold`` [s]: lane-change commitment (see ``_commit_lane_change``)."""
+    ``lc_hold`` [s]: lane-change commitment (see ``_commit_lane_change``); ``replan_period``
+    [s] and ``conflict_horizon`` [s]: see the module docstring (a ``replan_period`` at or
+    below the env's policy period replans every step)."""
 
-    env_config = {"action": {"type": "continuous"}}  # merged by the runners (with_agent_config)
+    # merged by the runners (with_agent_config); 10 Hz: see the module docstring
+    env_config = {"action": {"type": "continuous"}, "policy_frequency": 10}
 
     def __init__(self, eudm_config: Any = None, ssc_config: SscConfig | None = None,
                  tracker_config: TrackerConfig | None = None,
                  fallback_config: FallbackConfig | None = None, strict: bool = False,
-                 lc_hold: float = 2.0) -> None:
+                 lc_hold: float = 2.0, replan_period: float = 0.5,
+                 conflict_horizon: float = 2.0) -> None:
         self.eudm_config = eudm_config
         self.ssc_config = ssc_config
         self.tracker_config = tracker_config
         self.fallback_config = fallback_config
         self.strict = strict
         self.lc_hold = lc_hold
+        self.replan_period = replan_period
+        self.conflict_horizon = conflict_horizon
+        self._planned_at = -np.inf
         self._lane, self._came_from, self._entered = None, None, -np.inf
         self.env = None
         self.eudm = None
@@ -67,13 +88,38 @@ class EudmSscAgent:
         self.tracker = TrajectoryTracker(TrackerConfig(**{**cfg.__dict__, "dt": dt}))
         self.trajectory = None
         self.last_info = {}
+        self._planned_at = -np.inf
         self._lane, self._came_from, self._entered = None, None, -np.inf
+
+    def _replan_reason(self, scene) -> str | None:
+        """Why this step must plan (None: keep tracking the current trajectory)."""
+        traj = self.trajectory
+        if traj is None:
+            return "start"
+        if self.last_info.get("fallback") is not None or self.last_info.get("eudm_error"):
+            return "fallback"
+        if scene.time - self._planned_at >= self.replan_period - 1e-6:
+            return "period"
+        tau = scene.time - float(traj.meta.get("t0", scene.time))
+        if collides(scene, traj, tau, self.conflict_horizon, 0.0, ahead_only=True):
+            return "conflict"
+        return None
 
     def act(self, observation: Any, info: dict) -> np.ndarray:
         if self.env is None:
             raise RuntimeError("EudmSscAgent.act called before reset(env)")
         t0 = time.perf_counter()
         scene = self.env.unwrapped.perceive()
+        reason = self._replan_reason(scene)
+        if reason is None:
+            traj = self.trajectory
+            action = self.tracker.control(scene.ego, traj, scene.time - float(traj.meta.get("t0", scene.time)))
+            t1 = time.perf_counter()
+            self.last_info.update(replanned=False, replan_reason=None, tracker=dict(self.tracker.last),
+                                  timing_ms={"eudm": 0.0, "ssc": 0.0, "control": 1e3 * (t1 - t0),
+                                             "total": 1e3 * (t1 - t0)})
+            return action
+        self._planned_at = scene.time
         decision, error = None, None
         try:
             decision = self.eudm.plan(scene)
@@ -91,6 +137,8 @@ class EudmSscAgent:
         kind = None
         if result is not None and result.ok:
             traj = result.trajectory
+            if result.message.startswith("emergency stop"):
+                kind = "emergency_stop"  # SSC's own brake-and-swerve, not EUDM's decision
         else:
             traj, kind = fallback_trajectory(scene, self.trajectory, scene.time, self.fallback_config,
                                              decision=decision)
@@ -99,7 +147,7 @@ class EudmSscAgent:
         t3 = time.perf_counter()
         self.last_info = {
             "decision": decision, "ssc": result, "fallback": kind, "eudm_error": error,
-            "lane_change_held": held,
+            "lane_change_held": held, "replanned": True, "replan_reason": reason,
             "ssc_failure": None if result is None or result.ok else
             (result.failure.value if result.failure else None),
             "trajectory": traj, "tracker": dict(self.tracker.last), "road": scene.road,

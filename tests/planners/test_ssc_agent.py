@@ -62,3 +62,29 @@ def test_wrong_action_type_is_refused(fake_eudm):
     env.unwrapped.config["action"] = {"type": "semantic"}
     with pytest.raises(ValueError, match="continuous"):
         EudmSscAgent().reset(env, 0)
+
+
+def test_declares_10_hz_and_tracks_between_planning_cycles(fake_eudm):
+    """The agent asks for 10 Hz, re-tracks its trajectory between planning cycles (every 0.5 s)
+    and replans at once when a vehicle ahead now stands on the trajectory."""
+    assert EudmSscAgent.env_config["policy_frequency"] == 10
+    scenes = {}
+    env = _env(make_scene())
+    env.unwrapped.config["policy_frequency"] = 10
+    env.unwrapped.perceive = lambda: scenes["now"]
+    agent = EudmSscAgent()
+    agent.reset(env, 0)
+    assert agent.tracker.config.dt == pytest.approx(0.1)
+    reasons = []
+    for k in range(7):
+        scenes["now"] = make_scene(ego_lane=1, ego_s=100.0 + 20.0 * 0.1 * k, ego_speed=20.0,
+                                   agents=[(1, 190.0, 20.0)], time=0.1 * k)
+        agent.act(None, {})
+        reasons.append(agent.last_info["replan_reason"])
+        assert agent.last_info["replanned"] == (reasons[-1] is not None)
+    assert reasons == ["start", None, None, None, None, "period", None]
+    # a vehicle appears 15 m ahead in the ego's lane, standing: conflict, replan now
+    scenes["now"] = make_scene(ego_lane=1, ego_s=114.0, ego_speed=20.0,
+                               agents=[(1, 190.0, 20.0), (1, 129.0, 0.0)], time=0.7)
+    agent.act(None, {})
+    assert agent.last_info["replan_reason"] == "conflict"
