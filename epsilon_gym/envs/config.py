@@ -96,6 +96,11 @@ def _check_range(v) -> bool:
             and all(isinstance(x, numbers.Real) for x in v) and v[0] < v[1])
 
 
+def _check_interval(v) -> bool:
+    return (isinstance(v, (list, tuple)) and len(v) == 2
+            and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in v) and 0 <= v[0] <= v[1])
+
+
 VALIDATORS: dict[str, tuple[Callable, str]] = {
     "lanes_count": _num(2, 8, integer=True),
     "vehicles_count": _num(0, 200, integer=True),
@@ -123,6 +128,11 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "offroad_terminal": _bool(),
     "ramp_vehicles_count": _num(0, 20, integer=True),  # Merge-v0 only
     "merge_length": _num(40, 500),  # Merge-v0 only [m]
+    "cut_in_gap": (_check_range, "[low, high] bumper gap with low < high (m)"),  # CutIn-v0 only
+    "cut_in_hazard": _num(0, 100),  # CutIn-v0 only [1/s]
+    "cut_in_max_speed_deficit": _num(0, 40),  # CutIn-v0 only [m/s]
+    "cut_in_drift": (_check_interval, "[low, high] drift duration with 0 <= low <= high (s)"),  # CutIn-v0 only
+    "cut_in_drift_speed": (_check_interval, "[low, high] lateral speed with 0 <= low <= high (m/s)"),  # CutIn-v0 only
 }
 
 

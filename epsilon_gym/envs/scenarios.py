@@ -47,19 +47,31 @@ class CutInEnv(HighwayEnv):
     """Highway plus drivers who cut into the ego's lane with small gaps.
 
     A fraction ``cut_in_rate`` of the vehicles carries a hidden cut-in intention. Such a driver,
-    once it is in a lane next to the ego and just ahead of it (bumper gap 2-20 m, not much
-    slower than the ego), starts its cut-in at a random moment (hazard 0.8 /s) without any
-    announcement: it steers sharply (pure-pursuit look-ahead 0.8 s) into the ego's lane and
-    ignores MOBIL's safety criterion. Each driver cuts in at most once.
+    once it is in a lane next to the ego and just ahead of it (bumper gap within ``cut_in_gap``
+    [m], at most ``cut_in_max_speed_deficit`` [m/s] slower than the ego), starts its cut-in at
+    a random moment (hazard ``cut_in_hazard`` [1/s]) without any announcement (no indicator):
+
+    1. *drift*: for a time drawn from ``cut_in_drift`` [s] it drifts toward the ego's lane at
+       a lateral speed drawn from ``cut_in_drift_speed`` [m/s] (heading control; the drift stops
+       where its body would reach the lane line), the weak precursor real cut-ins show;
+       ``cut_in_drift: [0, 0]`` skips this phase;
+    2. *commit*: if the ego is still behind it within ``cut_in_gap[1] + 10`` m it steers
+       sharply (pure-pursuit look-ahead 0.8 s) into the ego's lane, ignoring MOBIL's safety
+       criterion (event ``cut_in`` with the gap then); otherwise it gives up and keeps its lane.
+
+    Each driver tries at most once. ``intentions`` (oracle only) shows the cut-in side from the
+    drift's start until the driver is in the ego's lane or gives up.
     """
 
-    HAZARD = 0.8  # [1/s]
-    GAP = (2.0, 20.0)  # [m]
+    COMMIT_LOOKAHEAD = 0.8  # [s]
+    DRIFT_TAU = 0.4  # [s] heading time constant of the drift controller
 
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
-        cfg.update({"cut_in_rate": 0.5, "lanes_count": 3, "vehicles_count": 30})
+        cfg.update({"cut_in_rate": 0.5, "lanes_count": 3, "vehicles_count": 30,
+                    "cut_in_gap": [3.0, 15.0], "cut_in_hazard": 0.8, "cut_in_max_speed_deficit": 6.0,
+                    "cut_in_drift": [0.5, 2.0], "cut_in_drift_speed": [0.2, 0.5]})
         return cfg
 
     def _spawn(self) -> None:
@@ -67,15 +79,18 @@ class CutInEnv(HighwayEnv):
         n = self.traffic.n
         draw = self.np_random.random(n) < self.config["cut_in_rate"]
         draw[0] = False
-        # the lateral direction is decided when the cut-in starts (toward the ego); mark intent
         self._cut_in_pending = draw
         self.intentions = np.full(n, KEEP, dtype=np.int64)
         self._cutting = np.zeros(n, dtype=bool)
+        self._drift_left = np.full(n, -1.0)  # [s] drift time left, < 0 when not drifting
+        self._drift_speed = np.zeros(n)  # [m/s] signed lateral speed (left-positive)
+        self._drift_lane = np.full(n, -1, dtype=np.int64)  # the ego lane the drift aims at
 
     def _scenario_tick(self, dt: float) -> None:
-        tr, frame = self.traffic, self._frame
+        tr, frame, cfg = self.traffic, self._frame, self.config
         ego_lane = self.ego_lane
         lane = frame.nearest
+        g = self.geometry
         # finished cut-ins: hand back to MOBIL
         done = self._cutting & (lane == tr.target_lane)
         if np.any(done):
@@ -84,23 +99,67 @@ class CutInEnv(HighwayEnv):
             tr.lookahead_time[done] = 1.2
             self.intentions[done] = KEEP
             self._cutting[done] = False
-        g = self.geometry
-        adjacent = (g.left_ids[lane] == ego_lane) | (g.right_ids[lane] == ego_lane)
         ahead = frame.s[:, ego_lane] - frame.s[0, ego_lane] - 0.5 * (tr.length + tr.length[0])
+        self._drift(dt, ahead)
+        adjacent = (g.left_ids[lane] == ego_lane) | (g.right_ids[lane] == ego_lane)
+        gap_lo, gap_hi = cfg["cut_in_gap"]
         ready = (self._cut_in_pending & adjacent & (lane == tr.target_lane) & ~tr.crashed
-                 & (ahead > self.GAP[0]) & (ahead < self.GAP[1]) & (tr.speed > tr.speed[0] - 3.0))
-        ready &= self._event_rng.random(tr.n) < self.HAZARD * dt
-        if np.any(ready):
-            for i in np.flatnonzero(ready):
-                direction = LEFT if g.left_ids[lane[i]] == ego_lane else RIGHT
-                self.intentions[i] = direction
-                self.events.append({"type": "cut_in", "time": float(self.time), "vehicle": int(i),
-                                    "gap": float(ahead[i])})
-            tr.target_lane[ready] = ego_lane
-            tr.mobil[ready] = False
-            tr.lookahead_time[ready] = 0.8
-            self._cut_in_pending[ready] = False
-            self._cutting[ready] = True
+                 & (ahead > gap_lo) & (ahead < gap_hi) & (tr.speed > tr.speed[0] - cfg["cut_in_max_speed_deficit"]))
+        ready &= self._event_rng.random(tr.n) < cfg["cut_in_hazard"] * dt
+        for i in np.flatnonzero(ready):
+            self._cut_in_pending[i] = False
+            direction = LEFT if g.left_ids[lane[i]] == ego_lane else RIGHT
+            self.intentions[i] = direction
+            lo, hi = cfg["cut_in_drift"]
+            duration = float(self._event_rng.uniform(lo, hi)) if hi > 0 else 0.0
+            if duration > 0:
+                u_lo, u_hi = cfg["cut_in_drift_speed"]
+                self._drift_left[i] = duration
+                self._drift_speed[i] = (1 if direction == LEFT else -1) * self._event_rng.uniform(u_lo, u_hi)
+                self._drift_lane[i] = ego_lane
+                self.traffic.mobil[i] = False
+                self.events.append({"type": "cut_in_drift", "time": float(self.time), "vehicle": int(i),
+                                    "gap": float(ahead[i]), "duration": duration})
+            else:
+                self._commit(i, ego_lane, float(ahead[i]))
+
+    def _drift(self, dt: float, ahead: np.ndarray) -> None:
+        """Advance the drifting drivers: heading control toward the drift's lateral speed,
+        then commit (or give up) when the drift time is over."""
+        drifting = self._drift_left >= 0
+        if not np.any(drifting):
+            return
+        tr, frame, g = self.traffic, self._frame, self.geometry
+        idx = np.flatnonzero(drifting)
+        own = frame.nearest[idx]
+        d = frame.d[idx, own]
+        dpsi = frame.dpsi[idx, own]
+        u = self._drift_speed[idx]
+        # stop drifting sideways once the body would reach the lane line
+        room = 0.5 * g.widths[own] - 0.5 * tr.width[idx] - np.abs(d)
+        u = np.where(room > 0.05, u, 0.0)
+        v = np.maximum(tr.speed[idx], 1.0)
+        psi_goal = np.arcsin(np.clip(u / v, -0.3, 0.3))
+        steer_left = np.arctan(tr.length[idx] * (psi_goal - dpsi) / (v * self.DRIFT_TAU))
+        tr.steer_cmd[idx] = -steer_left  # world frame (y down): positive turns toward +y
+        self._drift_left[idx] -= dt
+        for i in idx[self._drift_left[idx] < 0]:
+            tr.steer_cmd[i] = np.nan
+            if (self._drift_lane[i] == self.ego_lane and not tr.crashed[i]
+                    and 0.0 < ahead[i] < self.config["cut_in_gap"][1] + 10.0):
+                self._commit(i, int(self._drift_lane[i]), float(ahead[i]))
+            else:  # the ego is gone: give up, keep the lane
+                self.intentions[i] = KEEP
+                tr.mobil[i] = True
+                self.events.append({"type": "cut_in_abandoned", "time": float(self.time), "vehicle": int(i)})
+
+    def _commit(self, i: int, ego_lane: int, gap: float) -> None:
+        tr = self.traffic
+        self.events.append({"type": "cut_in", "time": float(self.time), "vehicle": int(i), "gap": gap})
+        tr.target_lane[i] = ego_lane
+        tr.mobil[i] = False
+        tr.lookahead_time[i] = self.COMMIT_LOOKAHEAD
+        self._cutting[i] = True
 
 
 class StopAndGoEnv(HighwayEnv):

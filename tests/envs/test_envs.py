@@ -80,14 +80,21 @@ def _run(env_id, agent_name, seed, config=None):
 
 
 def test_cut_in_happens_in_cutin_env():
-    cut_ins = []
+    cut_ins, drifts = [], []
     for seed in range(6):
         u, _ = _run("epsilon_gym/CutIn-v0", "idm", seed)
         for ev in u.events:
-            if ev["type"] == "cut_in":
+            if ev["type"] == "cut_in_drift":
+                drifts.append(ev)
+                assert 3.0 < ev["gap"] < 15.0 and 0.5 <= ev["duration"] <= 2.0
+            if ev["type"] == "cut_in":  # after the drift: the ego is still behind, not far
                 cut_ins.append(ev)
-                assert 2.0 < ev["gap"] < 20.0
-    assert len(cut_ins) >= 3
+                assert 0.0 < ev["gap"] < 25.0
+    assert len(cut_ins) >= 3 and len(drifts) >= len(cut_ins)
+    # without a drift phase the cut-in starts at once, with the configured gap
+    u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0, {"cut_in_drift": [0.0, 0.0], "cut_in_gap": [5.0, 10.0]})
+    evs = [ev for ev in u.events if ev["type"].startswith("cut_in")]
+    assert evs and all(ev["type"] == "cut_in" and 5.0 < ev["gap"] < 10.0 for ev in evs)
     # no cut-ins without cut-in drivers
     u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0, {"cut_in_rate": 0.0})
     assert not any(ev["type"] == "cut_in" for ev in u.events)
@@ -110,6 +117,40 @@ def test_cut_in_vehicle_enters_ego_lane():
             if term or trunc:
                 break
     pytest.fail("no cut-in vehicle reached the ego's lane in 10 episodes")
+
+
+def test_cut_in_drift_is_slow_and_stays_in_lane():
+    """During the drift the cutter moves toward the ego's lane at the drift speed (well below a
+    lane change's ~1 m/s) without leaving its own lane; then it cuts in."""
+    env = gym.make("epsilon_gym/CutIn-v0", config={"cut_in_drift": [1.5, 2.0], "simulation_frequency": 10,
+                                                   "policy_frequency": 10})
+    agent = make_agent("idm")
+    for seed in range(10):
+        obs, info = env.reset(seed=seed)
+        agent.reset(env, seed)
+        u = env.unwrapped
+        track, start = [], None
+        for _ in range(300):
+            obs, _, term, trunc, info = env.step(agent.act(obs, info))
+            if start is None:
+                ev = [e for e in u.events if e["type"] == "cut_in_drift"]
+                if ev:
+                    start = ev[0]
+                    own, toward = int(u._frame.nearest[start["vehicle"]]), u.ego_lane
+            elif u.time <= start["time"] + start["duration"]:
+                i = start["vehicle"]
+                track.append((u.time, float(u._frame.d[i, own]), int(u._frame.nearest[i])))
+            if term or trunc or (start and u.time > start["time"] + start["duration"] + 0.5):
+                break
+        if len(track) > 10:
+            t, d, lane = map(np.array, zip(*track))
+            side = 1.0 if u.geometry.left_ids[own] == toward else -1.0
+            speed = side * np.diff(d[3:]) / np.diff(t[3:])  # after the heading settles
+            assert np.all(lane == own)
+            assert 0.1 < np.median(speed) < 0.6
+            assert side * (d[-1] - d[0]) > 0.2
+            return
+    pytest.fail("no drifting cut-in driver in 10 episodes")
 
 
 def test_ramp_vehicles_merge():
@@ -176,6 +217,8 @@ def test_perceive_is_noisy_but_hides_intentions():
     ({"simulation_frequency": 10, "policy_frequency": 3}, "multiple"),
     ({"initial_lane_id": 9}, "initial_lane_id"),
     ({"cut_in_rate": 2}, "cut_in_rate"),
+    ({"cut_in_gap": [15, 3]}, "cut_in_gap"),
+    ({"cut_in_drift": [-1, 1]}, "cut_in_drift"),
 ])
 def test_bad_config_raises_value_error(bad, match):
     with pytest.raises(ValueError, match=match):
