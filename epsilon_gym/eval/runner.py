@@ -24,7 +24,7 @@ import numpy as np
 
 from ..agents.base import with_agent_config
 from .metrics import episode_metrics
-from .store import EpisodeStore, Key, canonical_config, config_hash, record_key
+from .store import EpisodeStore, Key, canonical_config, config_hash, file_sha1, record_key
 
 MAX_STEPS = 100_000  # safety cap on steps per episode
 _DROP_INFO = ("action", "rewards")  # info entries the metrics do not need
@@ -39,7 +39,8 @@ class EpisodeError(RuntimeError):
 class EpisodeSpec:
     """One episode to run. ``config_json``: canonical env-config overrides; ``imports``: modules
     imported first in whichever process runs it (plugins registering envs or agents);
-    ``video_path``: record the episode there (``.gif`` or ``.mp4``) if set."""
+    ``video_path``: record the episode there (``.gif`` or ``.mp4``) if set; ``fingerprint``:
+    see ``fingerprint``."""
 
     agent: str
     env_id: str
@@ -47,6 +48,7 @@ class EpisodeSpec:
     config_json: str = "{}"
     imports: tuple[str, ...] = ()
     video_path: str | None = None
+    fingerprint: str = ""
 
     @property
     def config(self) -> dict:
@@ -54,7 +56,32 @@ class EpisodeSpec:
 
     @property
     def key(self) -> Key:
-        return (self.agent, self.env_id, int(self.seed), config_hash(self.config))
+        return (self.agent, self.env_id, int(self.seed), config_hash(self.config), self.fingerprint)
+
+
+def effective_config(env_id: str, config: dict) -> dict | None:
+    """The env's default config updated with ``config`` (None if the env class has no
+    ``default_config``), read from the registry without building the env."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    entry = gym.spec(env_id).entry_point
+    cls = load_env_creator(entry) if isinstance(entry, str) else entry
+    if not hasattr(cls, "default_config"):
+        return None
+    return {**cls.default_config(), **config}
+
+
+def fingerprint(agent: str, env_id: str, config: dict) -> str:
+    """12 hex digits identifying what the agent name and the overrides leave open: the effective
+    env config (so a change of a scenario's defaults is seen) and, for ``sb3:<path>`` agents,
+    the model file's SHA-1 (so a retrained model at the same path is seen)."""
+    model = ""
+    if agent.startswith("sb3:"):
+        path = Path(agent[4:])
+        path = path if path.is_file() or not path.with_suffix(".zip").is_file() else path.with_suffix(".zip")
+        model = file_sha1(path) if path.is_file() else "missing"
+    return config_hash({"env": effective_config(env_id, config), "model": model})
 
 
 def make_specs(agents: Sequence[str], scenarios: Iterable[tuple[str, Sequence[int], dict]],
@@ -68,12 +95,13 @@ def make_specs(agents: Sequence[str], scenarios: Iterable[tuple[str, Sequence[in
     for env_id, seeds, config in scenarios:
         cfg, chash = canonical_config(config), (config_hash(config) if config else "")
         for agent in agents:
+            fp = fingerprint(agent, env_id, config)
             for i, seed in enumerate(seeds):
                 path = None
                 if i < video and video_dir is not None:
                     path = str(Path(video_dir) / video_filename(agent, env_id, seed, video_format,
                                                                    chash))
-                spec = EpisodeSpec(agent, env_id, int(seed), cfg, tuple(imports), path)
+                spec = EpisodeSpec(agent, env_id, int(seed), cfg, tuple(imports), path, fp)
                 if spec.key not in seen:
                     seen.add(spec.key)
                     specs.append(spec)
@@ -158,7 +186,7 @@ def _run(spec: EpisodeSpec) -> dict:
     record = {
         "agent": spec.agent, "env_id": spec.env_id, "seed": int(spec.seed),
         "config_hash": config_hash(spec.config), "config": spec.config,
-        "package_version": epsilon_gym.__version__,
+        "fingerprint": spec.fingerprint, "package_version": epsilon_gym.__version__,
         "return": ret, "wall_time_s": time.perf_counter() - start,
     }
     record.update(episode_metrics(infos, terminated, truncated, latencies))

@@ -1,8 +1,11 @@
 """``episodes.jsonl``: one JSON line per finished episode, appended, flushed and fsynced as each
 episode ends, so a killed run loses at most the line being written.
 
-An episode's key is ``(agent, env_id, seed, config_hash)``; loading keeps the first record of each
-key and drops a truncated last line, so a resumed run never counts an episode twice. Also holds
+An episode's key is ``(agent, env_id, seed, config_hash, fingerprint)``; the fingerprint covers
+what the name and the overrides do not (the env's effective config, defaults included, and an
+``sb3:`` model file's content), so a resumed run re-runs episodes recorded with other defaults or
+another model at the same path. Loading keeps the first record of each key and drops a truncated
+last line, so a resumed run never counts an episode twice. Also holds
 the atomic file writer (tmp file + ``os.replace``) used for every other output.
 """
 
@@ -16,7 +19,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 EPISODES_FILE = "episodes.jsonl"
-Key = tuple[str, str, int, str]
+Key = tuple[str, str, int, str, str]
 
 
 def canonical_config(config: dict) -> str:
@@ -30,7 +33,17 @@ def config_hash(config: dict) -> str:
 
 
 def record_key(record: dict) -> Key:
-    return (record["agent"], record["env_id"], int(record["seed"]), record["config_hash"])
+    return (record["agent"], record["env_id"], int(record["seed"]), record["config_hash"],
+            record.get("fingerprint", ""))
+
+
+def file_sha1(path: str | os.PathLike) -> str:
+    """12 hex digits of the SHA-1 of a file's bytes."""
+    h = hashlib.sha1()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:12]
 
 
 def to_json_value(x):

@@ -269,3 +269,24 @@ def test_a_failing_episode_stops_the_run_with_a_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and "seed=5" in err and "ZeroDivisionError" in err and "--resume" in err
     assert 5 not in {r["seed"] for r in EpisodeStore(out).load()}
+
+
+def test_fingerprint_sees_model_file_and_scenario_defaults(tmp_path, monkeypatch):
+    """A retrained model at the same path, or changed scenario defaults, must not be mistaken for
+    the stored episodes on --resume."""
+    from epsilon_gym.envs.scenarios import CutInEnv
+    from epsilon_gym.eval.runner import fingerprint
+
+    model = tmp_path / "m.zip"
+    model.write_bytes(b"first model")
+    a = fingerprint(f"sb3:{model}", "epsilon_gym/CutIn-v0", {})
+    model.write_bytes(b"retrained model")
+    b = fingerprint(f"sb3:{model}", "epsilon_gym/CutIn-v0", {})
+    assert a != b
+    assert fingerprint(f"sb3:{tmp_path / 'm'}", "epsilon_gym/CutIn-v0", {}) == b  # .zip implied
+    base = fingerprint("idm", "epsilon_gym/CutIn-v0", {})
+    assert fingerprint("idm", "epsilon_gym/CutIn-v0", {}) == base
+    assert fingerprint("idm", "epsilon_gym/CutIn-v0", {"cut_in_rate": 0.2}) != base
+    defaults = CutInEnv.default_config()
+    monkeypatch.setattr(CutInEnv, "default_config", classmethod(lambda cls: {**defaults, "cut_in_hazard": 2.0}))
+    assert fingerprint("idm", "epsilon_gym/CutIn-v0", {}) != base
