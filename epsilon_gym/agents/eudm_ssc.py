@@ -8,8 +8,10 @@ actions: at the env's default 2 Hz a cut-in starting just after an action met th
 reaction up to 0.5 s late, and the tracker held a smoothed mean of the planned braking. So
 the tracker runs every 0.1 s, while planning runs every ``replan_period`` [s] (0.5 s, EUDM's
 usual rate) or at once when the current trajectory is in conflict with the scene (a vehicle
-ahead, predicted at constant velocity, inside its footprint within ``conflict_horizon`` [s])
-or the last cycle had to fall back.
+ahead, predicted at constant velocity, inside its footprint within ``conflict_horizon`` [s]),
+the last cycle had to fall back, or the last decision brakes harder than ``urgent_decel``
+[m/s^2] within its first second (urgent: a cut-in or a braking leader evolves faster than the
+period; EUDM then sees the intruder's braking 0.1 s after it starts).
 
 A planning cycle: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
 ``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
@@ -45,8 +47,8 @@ class EudmSscAgent:
     """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
     ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back;
     ``lc_hold`` [s]: lane-change commitment (see ``_commit_lane_change``); ``replan_period``
-    [s] and ``conflict_horizon`` [s]: see the module docstring (a ``replan_period`` at or
-    below the env's policy period replans every step)."""
+    [s], ``conflict_horizon`` [s] and ``urgent_decel`` [m/s^2]: see the module docstring (a
+    ``replan_period`` at or below the env's policy period replans every step)."""
 
     # merged by the runners (with_agent_config); 10 Hz: see the module docstring
     env_config = {"action": {"type": "continuous"}, "policy_frequency": 10}
@@ -55,7 +57,7 @@ class EudmSscAgent:
                  tracker_config: TrackerConfig | None = None,
                  fallback_config: FallbackConfig | None = None, strict: bool = False,
                  lc_hold: float = 2.0, replan_period: float = 0.5,
-                 conflict_horizon: float = 2.0) -> None:
+                 conflict_horizon: float = 2.0, urgent_decel: float = 3.0) -> None:
         self.eudm_config = eudm_config
         self.ssc_config = ssc_config
         self.tracker_config = tracker_config
@@ -64,6 +66,7 @@ class EudmSscAgent:
         self.lc_hold = lc_hold
         self.replan_period = replan_period
         self.conflict_horizon = conflict_horizon
+        self.urgent_decel = urgent_decel
         self._planned_at = -np.inf
         self._lane, self._came_from, self._entered = None, None, -np.inf
         self.env = None
@@ -91,6 +94,17 @@ class EudmSscAgent:
         self._planned_at = -np.inf
         self._lane, self._came_from, self._entered = None, None, -np.inf
 
+    def _urgent(self, decision) -> bool:
+        """Whether the decision brakes harder than ``urgent_decel`` within its first second
+        (a cut-in, a braking leader): the situation then changes faster than every 0.5 s."""
+        if decision is None:
+            return False
+        es = decision.ego_states
+        t = np.asarray(es["t"], float)
+        t = t - t[0]
+        a = np.asarray(es.get("accel", np.zeros_like(t)), float)
+        return bool(np.any(a[t <= 1.0] < -self.urgent_decel))
+
     def _replan_reason(self, scene) -> str | None:
         """Why this step must plan (None: keep tracking the current trajectory)."""
         traj = self.trajectory
@@ -98,6 +112,8 @@ class EudmSscAgent:
             return "start"
         if self.last_info.get("fallback") is not None or self.last_info.get("eudm_error"):
             return "fallback"
+        if self._urgent(self.last_info.get("decision")):
+            return "urgent"
         if scene.time - self._planned_at >= self.replan_period - 1e-6:
             return "period"
         tau = scene.time - float(traj.meta.get("t0", scene.time))
