@@ -88,3 +88,65 @@ def test_declares_10_hz_and_tracks_between_planning_cycles(fake_eudm):
                                agents=[(1, 190.0, 20.0), (1, 129.0, 0.0)], time=0.7)
     agent.act(None, {})
     assert agent.last_info["replan_reason"] == "conflict"
+
+
+def _scripted_cut_in(policy_frequency: int, gap: float = 6.0, deficit: float = 3.0,
+                     t_cut: float = 0.3, lat_speed: float = 1.5, brake: float = 3.0,
+                     duration: float = 5.0) -> tuple[bool, float]:
+    """Closed loop of the real agent (real EUDM, SSC, tracker) on a straight 3-lane road: the
+    ego at 25 m/s in lane 1 (y = 4 m), a car ``gap`` [m] ahead (bumper to bumper) in lane 0 and
+    ``deficit`` [m/s] slower moves into the ego's lane from ``t_cut`` [s] at ``lat_speed``
+    [m/s] while braking at ``brake`` [m/s^2]. The env holds each action for 1/policy_frequency
+    s (kinematic bicycle at 10 Hz). Returns (collided, least bumper gap [m] while in lane)."""
+    from epsilon_gym.traffic.bicycle import ACCEL_RANGE, MAX_STEER, bicycle_step
+    from epsilon_gym.traffic.collision import boxes_overlap
+    from epsilon_gym.traffic.road import straight_highway
+    from epsilon_gym.traffic.scene import EgoState, Scene
+
+    road = straight_highway(3)
+    ego = {"x": 100.0, "y": 4.0, "h": 0.0, "v": 25.0, "a": 0.0}
+    car = {"x": 105.0 + gap, "y": 0.0, "h": 0.0, "v": 25.0 - deficit}
+    clock = {"t": 0.0}
+
+    def perceive() -> Scene:
+        lane = int(np.argmin([abs(ego["y"] - 4.0 * i) for i in range(3)]))
+        return Scene(time=clock["t"], ego=EgoState(ego["x"], ego["y"], ego["h"], ego["v"], ego["a"],
+                                                   5.0, 2.0, lane, lane),
+                     road=road, speed_limit=30.0, desired_speed=30.0, ids=np.array([7]),
+                     x=np.array([car["x"]]), y=np.array([car["y"]]), heading=np.array([car["h"]]),
+                     speed=np.array([car["v"]]), length=np.array([5.0]), width=np.array([2.0]))
+
+    env = types.SimpleNamespace(unwrapped=types.SimpleNamespace(
+        perceive=perceive, viewer=None,
+        config={"action": {"type": "continuous"}, "policy_frequency": policy_frequency}))
+    agent = EudmSscAgent()
+    agent.reset(env, 0)
+    hit, least_gap = False, np.inf
+    while clock["t"] < duration - 1e-9 and not hit:
+        action = agent.act(None, {})
+        for _ in range(int(round(10 / policy_frequency))):
+            ego["x"], ego["y"], ego["h"], ego["v"] = bicycle_step(
+                ego["x"], ego["y"], ego["h"], ego["v"], ACCEL_RANGE * action[0],
+                MAX_STEER * action[1], 5.0, 0.1)
+            ego["a"] = ACCEL_RANGE * float(action[0])
+            if clock["t"] >= t_cut:
+                car["y"] = min(car["y"] + lat_speed * 0.1, 4.0)
+                car["v"] = max(car["v"] - brake * 0.1, 0.0)
+            car["h"] = float(np.arctan2(lat_speed, car["v"])) if 0.0 < car["y"] < 4.0 else 0.0
+            car["x"] += car["v"] * 0.1
+            clock["t"] += 0.1
+            hit |= bool(boxes_overlap(ego["x"], ego["y"], ego["h"], 5.0, 2.0,
+                                      car["x"], car["y"], car["h"], 5.0, 2.0))
+            if abs(car["y"] - ego["y"]) < 2.0:
+                least_gap = min(least_gap, car["x"] - ego["x"] - 5.0)
+    return hit, float(least_gap)
+
+
+def test_braking_cut_in_is_survived_at_10_hz_not_at_2_hz():
+    """A car cuts in 6 m ahead, 3 m/s slower, braking at 3 m/s^2: the agent at its declared
+    10 Hz keeps a gap; the same agent holding each action for 0.5 s (the env's default
+    2 Hz) reacts too late and collides."""
+    hit, gap = _scripted_cut_in(EudmSscAgent.env_config["policy_frequency"])
+    assert not hit and gap > 1.0
+    hit_2hz, gap_2hz = _scripted_cut_in(2)
+    assert hit_2hz or gap_2hz < gap - 1.0
