@@ -11,15 +11,15 @@ usual rate) or at once when the current trajectory is in conflict with the scene
 ahead, predicted at constant velocity, inside its footprint within ``conflict_horizon`` [s]),
 the last cycle had to fall back, or the last decision brakes harder than ``urgent_decel``
 [m/s^2] within its first second (urgent: a cut-in or a braking leader evolves faster than the
-period; EUDM then sees the intruder's braking 0.1 s after it starts).
+period, so EUDM and SSC then plan on every new perception).
 
 A planning cycle: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
 ``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
 trajectory if still valid against the scene and the decision, else a comfortable stop, else
 maximum braking; see ``planners/control/fallback.py``). SSC's own last resort, an emergency
 stop that may swerve around a vehicle stopping ahead, is reported as the fallback kind
-``"emergency_stop"``. Every step the tracker turns the
-current trajectory into ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
+``"emergency_stop"``. Every step the tracker turns the current trajectory into
+``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
 result, the fallback kind (None when SSC succeeded), whether this step ``replanned`` (and
 why: ``replan_reason``) and timings [ms]; between planning cycles it keeps the last cycle's
 decision and result.
