@@ -27,6 +27,7 @@ decision and result.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Any
@@ -136,6 +137,7 @@ class EudmSscAgent:
                                              "total": 1e3 * (t1 - t0)})
             return action
         self._planned_at = scene.time
+        scene = self._with_own_target_lane(scene)
         decision, error = None, None
         try:
             decision = self.eudm.plan(scene)
@@ -171,6 +173,25 @@ class EudmSscAgent:
                           "control": 1e3 * (t3 - t2), "total": 1e3 * (t3 - t0)},
         }
         return action
+
+    def _with_own_target_lane(self, scene):
+        """The scene with the ego's target lane set to the lane its current trajectory steers to.
+
+        Under the ``continuous`` action the env has no notion of the ego's target lane and
+        reports the lane the ego was spawn in for the whole episode; EUDM reads ``target_lane
+        != lane`` as an unfinished lane change (only continue / cancel sequences), so an ego
+        that had left its spawn lane was sent back to it again and again (lane-change
+        ping-pong). The agent knows its own intention: SSC's reference lane while the ego has
+        not reached it, else the lane it is in."""
+        ego = scene.ego
+        ref = (self.trajectory.meta.get("ref_lane") if self.trajectory is not None else None)
+        road = scene.road
+        moving_to = ref is not None and ref != ego.lane and 0 <= ego.lane < len(road) and \
+            ref in (road.left_ids[ego.lane], road.right_ids[ego.lane])
+        target = int(ref) if moving_to else ego.lane
+        if target == ego.target_lane:
+            return scene
+        return dataclasses.replace(scene, ego=dataclasses.replace(ego, target_lane=target))
 
     def _commit_lane_change(self, scene, decision):
         """Lane-change commitment: for ``lc_hold`` s after the ego entered a new lane, a decision

@@ -150,3 +150,32 @@ def test_braking_cut_in_is_survived_at_10_hz_not_at_2_hz():
     assert not hit and gap > 1.0
     hit_2hz, gap_2hz = _scripted_cut_in(2)
     assert hit_2hz or gap_2hz < gap - 1.0
+
+
+def test_behaviour_planner_sees_the_agents_own_target_lane(monkeypatch):
+    """Under the continuous action the env reports the spawn lane as the ego's target lane for
+    the whole episode; EUDM would read that as an unfinished lane change back to it (the
+    lane-change ping-pong). The agent passes its own: the lane it is in when keeping it, SSC's
+    reference lane while changing lanes."""
+    import dataclasses
+
+    import epsilon_gym.planners.eudm as eudm_pkg
+
+    seen = []
+
+    class _Recording(_FakeEudm):
+        def plan(self, scene):
+            seen.append(scene.ego.target_lane)
+            return make_decision(scene, target_lane=self.config)
+
+    stale = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 200.0, 20.0)])
+    stale = dataclasses.replace(stale, ego=dataclasses.replace(stale.ego, target_lane=0))
+    monkeypatch.setattr(eudm_pkg, "EudmPlanner", _Recording, raising=False)
+    agent = EudmSscAgent(eudm_config=2)  # the recording planner always changes to lane 2
+    agent.reset(_env(stale), 0)
+    agent.act(None, {})
+    assert seen == [1] and agent.trajectory.meta["ref_lane"] == 2
+    later = dataclasses.replace(stale, time=0.5)  # next planning cycle, still in lane 1
+    agent.env.unwrapped.perceive = lambda: later
+    agent.act(None, {})
+    assert seen == [1, 2]
