@@ -107,7 +107,9 @@ class ContinuousAction:
         tr.mobil[0] = False
 
     def tick(self) -> None:
-        pass
+        # direct control declares no lane change: the ego's target lane is the lane it is in
+        # (perceive() reports it; left at the spawn lane it read as a lane change back there)
+        self.env.traffic.target_lane[0] = self.env.ego_lane
 
 
 ACTION_CLASSES = {"semantic": SemanticAction, "meta": MetaAction, "continuous": ContinuousAction}

@@ -246,3 +246,16 @@ def test_ppo_trains_with_subproc_vec_env():
         assert model.num_timesteps >= 128
     finally:
         vec.close()
+
+
+def test_continuous_ego_target_lane_follows_its_lane():
+    """Under direct (continuous) control the perceived ego's target lane is the lane it is in,
+    not the spawn lane."""
+    env = gym.make("epsilon_gym/Highway-v0", config={"action": {"type": "continuous"}, "initial_lane_id": 1})
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(12):  # steer left until the ego is in lane 0
+        env.step(np.array([0.0, -0.02 if u.ego_lane == 1 else 0.0], dtype=np.float32))
+    assert u.ego_lane == 0
+    ego = u.perceive().ego
+    assert ego.lane == 0 and ego.target_lane == 0
