@@ -12,7 +12,7 @@ import numpy as np
 import epsilon_gym
 
 from .agents import available_agents, make_agent
-from .agents.base import with_agent_config
+from .agents.base import planned_this_step, with_agent_config
 from .config_io import parse_json_config
 
 
@@ -41,7 +41,8 @@ def run(env_id: str, agent_name: str, seed: int, duration: float, config: dict, 
     while True:
         t0 = time.perf_counter()
         action = agent.act(obs, info)
-        latencies.append(1000 * (time.perf_counter() - t0))
+        if planned_this_step(agent):
+            latencies.append(1000 * (time.perf_counter() - t0))
         if out:
             frame = env.render()
             frames.append(overlay(frame, env.unwrapped) if overlay else frame)

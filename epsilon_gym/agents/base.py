@@ -62,6 +62,14 @@ def with_agent_config(agent: Agent, config: dict | None) -> dict:
     return {**dict(getattr(agent, "env_config", None) or {}), **dict(config or {})}
 
 
+def planned_this_step(agent: Agent) -> bool:
+    """Whether the agent's last ``act`` ran its planner (agents that track a stored plan
+    between replans, like ``eudm+ssc``, say ``last_info["replanned"] = False``); the decision
+    latency statistics use only these calls."""
+    info = getattr(agent, "last_info", None)
+    return bool(info.get("replanned", True)) if isinstance(info, dict) else True
+
+
 def make_agent(name: str, **kwargs: Any) -> Agent:
     """Build an agent by name (see ``available_agents()``); kwargs go to its constructor."""
     if name.startswith("sb3:"):

@@ -5,7 +5,8 @@ a fresh env (``gym.make``) and agent are built for it, then ``env.reset(seed=see
 ``env.action_space.seed(seed)``, ``agent.reset(env, seed=seed)``, and Python's, numpy's (and
 torch's, if loaded) global RNGs are seeded with ``seed``. Only ``sb3:`` agents are cached per
 process (model loading dominates their cost; SB3 policies are stateless between episodes).
-Each ``agent.act`` call is timed (wall clock) for the decision-latency metrics.
+Each ``agent.act`` call that plans is timed (wall clock) for the decision-latency metrics (calls
+that only track a stored plan, ``last_info["replanned"] is False``, are left out).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..agents.base import with_agent_config
+from ..agents.base import planned_this_step, with_agent_config
 from .metrics import episode_metrics
 from .store import EpisodeStore, Key, canonical_config, config_hash, file_sha1, record_key
 
@@ -160,18 +161,20 @@ def _run(spec: EpisodeSpec) -> dict:
         obs, info = env.reset(seed=spec.seed)
         env.action_space.seed(spec.seed)
         agent.reset(env, seed=spec.seed)
-        infos, latencies, ret = [_info(info)], [], 0.0
+        infos, latencies, ret, steps = [_info(info)], [], 0.0, 0
         if recording:
             from .video import capture_frame
 
             frames.append(capture_frame(env, agent))
         terminated = truncated = False
         while not (terminated or truncated):
-            if len(latencies) >= MAX_STEPS:
+            if steps >= MAX_STEPS:
                 raise RuntimeError(f"episode exceeded {MAX_STEPS} steps without ending")
             t = time.perf_counter()
             action = agent.act(obs, info)
-            latencies.append(time.perf_counter() - t)
+            steps += 1
+            if planned_this_step(agent):
+                latencies.append(time.perf_counter() - t)
             obs, reward, terminated, truncated, info = env.step(action)
             ret += float(reward)
             infos.append(_info(info))

@@ -30,7 +30,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -248,8 +248,13 @@ def collect(spec: CollectSpec, out: str | os.PathLike, workers: int = 1, resume:
 
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
+    from ..agents import make_agent
+    from ..agents.base import with_agent_config
+
     out = Path(out)
     final = out / spec.dataset_id
+    # the agent's own env config (e.g. eudm+ssc: continuous actions at 10 Hz) under the user's
+    spec = replace(spec, env_config=with_agent_config(make_agent(spec.agent), spec.env_config))
     make_env(spec.env_id, spec.env_config).close()  # fail fast on a bad env id / config
     work = _work_dir(out, spec)
     if final.exists():

@@ -290,3 +290,29 @@ def test_fingerprint_sees_model_file_and_scenario_defaults(tmp_path, monkeypatch
     defaults = CutInEnv.default_config()
     monkeypatch.setattr(CutInEnv, "default_config", classmethod(lambda cls: {**defaults, "cut_in_hazard": 2.0}))
     assert fingerprint("idm", "epsilon_gym/CutIn-v0", {}) != base
+
+
+class _TrackingAgent:
+    """Plans (20 ms) every 4th call and only tracks (no wait) in between, like eudm+ssc."""
+
+    def reset(self, env, seed=None):
+        self.space, self.calls, self.last_info = env.action_space, 0, {}
+
+    def act(self, observation, info):
+        import time
+
+        plan = self.calls % 4 == 0
+        self.calls += 1
+        if plan:
+            time.sleep(0.02)
+        self.last_info = {"replanned": plan}
+        return self.space.sample()
+
+
+def test_decision_latency_counts_planning_calls_only():
+    from epsilon_gym.agents import register_agent
+
+    register_agent("test-tracking", _TrackingAgent)
+    rec = run_episode(EpisodeSpec("test-tracking", fake.ENV_ID, 1, "{}", IMPORTS))
+    assert rec["steps"] >= 8
+    assert rec["decision_latency_ms"] >= 15.0  # the median over all calls would be ~0

@@ -161,3 +161,26 @@ def test_killed_collect_process_resumes(tmp_path):
     ds = load_dataset(tmp_path)
     seeds = [m["seed"] for m in ds.storage.get_episode_metadata(range(ds.total_episodes))]
     assert seeds == list(range(12))
+
+
+class _ContinuousZero:
+    """Declares its own env config, as eudm+ssc does (continuous actions, 10 Hz)."""
+
+    env_config = {"action": {"type": "continuous"}, "policy_frequency": 10}
+
+    def reset(self, env, seed=None):
+        self.space = env.action_space
+
+    def act(self, observation, info):
+        return np.zeros(self.space.shape, dtype=self.space.dtype)
+
+
+def test_collect_merges_the_agents_env_config(tmp_path):
+    register_agent("test-continuous-zero", _ContinuousZero)
+    path = collect(CollectSpec("test-continuous-zero", ENV, episodes=1, env_config={"duration": 1.0}),
+                   tmp_path, progress=False)
+    ds = load_dataset(path)
+    ep = next(ds.iterate_episodes())
+    assert ds.action_space.shape == (2,)
+    assert len(ep.actions) == 10  # 1 s at 10 Hz
+    assert ds.recover_environment().unwrapped.config["policy_frequency"] == 10
