@@ -46,10 +46,10 @@ def run_episode(task: tuple) -> dict:
     from epsilon_gym.agents.base import with_agent_config
 
     kwargs = {}
-    if overrides and agent_name in ("eudm", "eudm-nocfb", "eudm-oracle", "mpdm"):
+    if overrides and agent_name in ("eudm", "eudm-nocfb", "eudm-oracle", "mpdm", "eudm+ssc"):
         from epsilon_gym.planners.eudm import EudmConfig
 
-        kwargs["config"] = EudmConfig(**overrides)
+        kwargs["eudm_config" if agent_name == "eudm+ssc" else "config"] = EudmConfig(**overrides)
     agent = make_agent(agent_name, **kwargs)
     env = gym.make(env_id, config=with_agent_config(agent, env_config))
     obs, info = env.reset(seed=seed)
