@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -55,28 +56,20 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
     or not) returns the index of the nearest member strictly ahead / behind in sorted order, -1
     if none. O(N log N) per lane: one sort and two running min/max scans.
     """
-    n = s.shape[-1]
-    order = np.argsort(s, axis=-1, kind="stable")
-    if s.ndim == 2:  # fast path for (lanes, N)
-        rows = np.arange(s.shape[0])[:, None]
-        occ_sorted = occ[rows, order]
-        nxt, prv = _scan(occ_sorted, n)
-        lead_sorted = np.where(nxt < n, order[rows, np.minimum(nxt, n - 1)], -1)
-        foll_sorted = np.where(prv >= 0, order[rows, np.maximum(prv, 0)], -1)
-        leader = np.empty_like(lead_sorted)
-        follower = np.empty_like(foll_sorted)
-        leader[rows, order] = lead_sorted
-        follower[rows, order] = foll_sorted
-        return leader, follower
-    occ_sorted = np.take_along_axis(occ, order, axis=-1)
+    shape = s.shape
+    n = shape[-1]
+    s2 = s.reshape(-1, n)  # every batch row and lane as one row of a 2-D problem
+    order = np.argsort(s2, axis=-1, kind="stable")
+    rows = np.arange(s2.shape[0])[:, None]
+    occ_sorted = occ.reshape(-1, n)[rows, order]
     nxt, prv = _scan(occ_sorted, n)
-    lead_sorted = np.where(nxt < n, np.take_along_axis(order, np.minimum(nxt, n - 1), -1), -1)
-    foll_sorted = np.where(prv >= 0, np.take_along_axis(order, np.maximum(prv, 0), -1), -1)
+    lead_sorted = np.where(nxt < n, order[rows, np.minimum(nxt, n - 1)], -1)
+    foll_sorted = np.where(prv >= 0, order[rows, np.maximum(prv, 0)], -1)
     leader = np.empty_like(lead_sorted)
     follower = np.empty_like(foll_sorted)
-    np.put_along_axis(leader, order, lead_sorted, axis=-1)
-    np.put_along_axis(follower, order, foll_sorted, axis=-1)
-    return leader, follower
+    leader[rows, order] = lead_sorted
+    follower[rows, order] = foll_sorted
+    return leader.reshape(shape), follower.reshape(shape)
 
 
 def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
@@ -102,11 +95,43 @@ def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
     return LaneFrame(s, d, dpsi, kappa, occ, on, np.swapaxes(lead, -1, -2), np.swapaxes(foll, -1, -2), nearest)
 
 
+@lru_cache(maxsize=256)
+def _offsets(batch: tuple[int, ...], stride: int) -> np.ndarray:
+    """``arange(prod(batch)) * stride`` shaped ``batch + (1,)`` (read-only, cached)."""
+    off = (np.arange(int(np.prod(batch, dtype=np.int64))) * stride).reshape(batch + (1,))
+    off.flags.writeable = False
+    return off
+
+
+def gather_last(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``take_along_axis(a, idx, axis=-1)`` for ``idx`` with ``a``'s batch shape, by one flat
+    fancy index (numpy's version costs several microseconds of index building per call, and the
+    planner calls it thousands of times per decision)."""
+    if a.ndim == 1:
+        return a[idx]
+    if idx.shape[:-1] != a.shape[:-1]:
+        return np.take_along_axis(a, idx, axis=-1)
+    return a.reshape(-1)[idx + _offsets(a.shape[:-1], a.shape[-1])]
+
+
+def gather_rows(table: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``table[..., idx[..., i], :]``: rows of a (…, N, K) table picked per batch (idx (…, M))."""
+    if table.ndim == 2:
+        return table[idx]
+    if idx.shape[:-1] != table.shape[:-2]:
+        return np.take_along_axis(table, idx[..., None], axis=-2)
+    k = table.shape[-1]
+    return table.reshape(-1, k)[idx + _offsets(table.shape[:-2], table.shape[-2])]
+
+
 def take_lane(a: np.ndarray, lane: np.ndarray) -> np.ndarray:
     """``a[..., i, lane[..., i]]``: pick per vehicle one lane's entry of a (…, N, L) array."""
     if a.ndim == 2:  # unbatched fast path
         return a[np.arange(a.shape[0]), lane]
-    return np.take_along_axis(a, lane[..., None], axis=-1)[..., 0]
+    n, lanes = a.shape[-2:]
+    if lane.shape != a.shape[:-1]:
+        return np.take_along_axis(a, lane[..., None], axis=-1)[..., 0]
+    return gather_last(a.reshape(a.shape[:-2] + (n * lanes,)), lane + _offsets((n,), lanes)[:, 0])
 
 
 def take_vehicle(a: np.ndarray, idx: np.ndarray, fill: float = 0.0) -> np.ndarray:
@@ -116,5 +141,5 @@ def take_vehicle(a: np.ndarray, idx: np.ndarray, fill: float = 0.0) -> np.ndarra
     """
     a = np.asarray(a)
     safe = np.maximum(idx, 0)
-    out = a[safe] if a.ndim == 1 else np.take_along_axis(a, safe, axis=-1)
+    out = gather_last(a, safe)
     return np.where(idx >= 0, out, fill)

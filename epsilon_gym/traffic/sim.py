@@ -14,7 +14,7 @@ import numpy as np
 from .bicycle import MAX_STEER, bicycle_step
 from .collision import boxes_overlap
 from .idm import NO_GAP, idm_acceleration
-from .neighbours import LaneFrame, lane_frame, take_lane, take_vehicle
+from .neighbours import LaneFrame, gather_rows, lane_frame, take_lane, take_vehicle
 from .road import RoadGeometry
 from .state import Traffic
 
@@ -40,10 +40,7 @@ def _fit(v, shape) -> np.ndarray:
 
 def _rows(table: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Rows ``idx`` (-1 -> row 0, mask it yourself) of a per-vehicle table (…, N, K)."""
-    safe = np.maximum(idx, 0)
-    if table.ndim == 2:
-        return table[safe]
-    return np.take_along_axis(table, safe[..., None], axis=-2)
+    return gather_rows(table, np.maximum(idx, 0))
 
 
 class _Idm:
