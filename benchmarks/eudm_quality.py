@@ -43,7 +43,7 @@ def run_episode(task: tuple) -> dict:
 
     import epsilon_gym  # noqa: F401
     from epsilon_gym.agents import make_agent
-    from epsilon_gym.agents.base import with_agent_config
+    from epsilon_gym.agents.base import planned_this_step, with_agent_config
 
     kwargs = {}
     if overrides and agent_name in ("eudm", "eudm-nocfb", "eudm-oracle", "mpdm", "eudm+ssc"):
@@ -63,9 +63,10 @@ def run_episode(task: tuple) -> dict:
         dt_act = time.perf_counter() - t0
         act_s += dt_act
         last = getattr(agent, "last_info", None) or {}
-        if last.get("replanned", True):  # not a tracking-only step of an agent that plans less often
+        planned = planned_this_step(agent)  # not a tracking-only step of an agent that plans less often
+        if planned:
             lat_ms.append(1e3 * dt_act)
-        if "ssc_failure" in last and last.get("replanned", True):
+        if "ssc_failure" in last and planned:
             ssc["cycles"] += 1
             ssc["qp_failed"] += last["ssc_failure"] == "qp_failed"
             ssc["ssc_failed"] += last["ssc_failure"] is not None or last.get("ssc") is None

@@ -177,12 +177,11 @@ class EudmSscAgent:
     def _with_own_target_lane(self, scene):
         """The scene with the ego's target lane set to the lane its current trajectory steers to.
 
-        Under the ``continuous`` action the env has no notion of the ego's target lane and
-        reports the lane the ego was spawn in for the whole episode; EUDM reads ``target_lane
-        != lane`` as an unfinished lane change (only continue / cancel sequences), so an ego
-        that had left its spawn lane was sent back to it again and again (lane-change
-        ping-pong). The agent knows its own intention: SSC's reference lane while the ego has
-        not reached it, else the lane it is in."""
+        Under the ``continuous`` action the env reports the lane the ego is in as its target
+        (it cannot know a driver's intention); EUDM reads ``target_lane != lane`` as an
+        unfinished lane change (only continue / cancel sequences), so the agent supplies its
+        own intention: SSC's reference lane while the ego has not reached it, else the lane it
+        is in."""
         ego = scene.ego
         ref = (self.trajectory.meta.get("ref_lane") if self.trajectory is not None else None)
         road = scene.road

@@ -25,11 +25,15 @@ def _algo_class(name: str):
     return {"ppo": sb3.PPO, "dqn": sb3.DQN, "sac": sb3.SAC}[name]
 
 
+def resolve_model_path(path: str | Path) -> Path:
+    """The model file ``path`` names: ``path`` itself, or ``path.zip`` when only that exists."""
+    p = Path(path)
+    return p.with_suffix(".zip") if not p.is_file() and p.with_suffix(".zip").is_file() else p
+
+
 def load_model(path: str | Path, algo: str | None = None):
     """(model, algo name) for an SB3 ``.zip`` (algo from the sidecar, the argument, or by trying)."""
-    p = Path(path)
-    if not p.is_file() and p.with_suffix(".zip").is_file():
-        p = p.with_suffix(".zip")
+    p = resolve_model_path(path)
     if not p.is_file():
         raise FileNotFoundError(f"SB3 model {str(path)!r} does not exist")
     if not zipfile.is_zipfile(p):

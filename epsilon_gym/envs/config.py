@@ -91,14 +91,15 @@ def _check_styles(v) -> bool:
             and all(isinstance(w, numbers.Real) and w >= 0 for w in v.values()) and sum(v.values()) > 0)
 
 
-def _check_range(v) -> bool:
-    return (isinstance(v, (list, tuple)) and len(v) == 2
-            and all(isinstance(x, numbers.Real) for x in v) and v[0] < v[1])
+def _pair(ordered: Callable[[float, float], bool]) -> Callable:
+    """Check for a ``[low, high]`` pair of numbers with ``ordered(low, high)``."""
+    return lambda v: (isinstance(v, (list, tuple)) and len(v) == 2
+                      and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in v)
+                      and ordered(v[0], v[1]))
 
 
-def _check_interval(v) -> bool:
-    return (isinstance(v, (list, tuple)) and len(v) == 2
-            and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in v) and 0 <= v[0] <= v[1])
+_check_range = _pair(lambda lo, hi: lo < hi)
+_check_interval = _pair(lambda lo, hi: 0 <= lo <= hi)
 
 
 VALIDATORS: dict[str, tuple[Callable, str]] = {

@@ -79,8 +79,9 @@ def fingerprint(agent: str, env_id: str, config: dict) -> str:
     the model file's SHA-1 (so a retrained model at the same path is seen)."""
     model = ""
     if agent.startswith("sb3:"):
-        path = Path(agent[4:])
-        path = path if path.is_file() or not path.with_suffix(".zip").is_file() else path.with_suffix(".zip")
+        from ..agents.sb3_agent import resolve_model_path
+
+        path = resolve_model_path(agent[len("sb3:"):])
         model = file_sha1(path) if path.is_file() else "missing"
     return config_hash({"env": effective_config(env_id, config), "model": model})
 

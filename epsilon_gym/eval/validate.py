@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 
 def check_agents(names: Sequence[str]) -> None:
@@ -12,8 +11,10 @@ def check_agents(names: Sequence[str]) -> None:
 
     for name in names:
         if name.startswith("sb3:"):
-            path = Path(name[len("sb3:"):])
-            if not (path.exists() or path.with_suffix(".zip").exists()):
+            from ..agents.sb3_agent import resolve_model_path
+
+            path = resolve_model_path(name[len("sb3:"):])
+            if not path.exists():
                 raise ValueError(f"agent {name!r}: no model file {path}")
         try:
             make_agent(name)
