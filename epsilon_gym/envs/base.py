@@ -261,7 +261,7 @@ class EpsilonEnv(AbstractEnv):
             heading=tr.heading[idx] + rng.normal(0.0, hdg_std, m) if hdg_std else tr.heading[idx].copy(),
             speed=np.maximum(tr.speed[idx] + rng.normal(0.0, spd_std, m), 0.0) if spd_std else tr.speed[idx].copy(),
             length=np.asarray(tr.length)[idx].copy(), width=np.asarray(tr.width)[idx].copy(),
-            position_std=pos_std, speed_std=spd_std,
+            position_std=pos_std, speed_std=spd_std, heading_std=hdg_std,
             dt=1.0 / self.config["simulation_frequency"],
         )
         return self._scene_cache

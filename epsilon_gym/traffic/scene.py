@@ -32,7 +32,8 @@ class EgoState:
 class Scene:
     """A sensor snapshot at ``time`` [s]: the ego, the other vehicles within sensor range
     (tracking ``ids`` and noisy ``x, y, heading, speed``, exact sizes), the road, the ego lane's
-    speed limit [m/s], the ego's desired speed [m/s] and the configured noise stds. Never holds
+    speed limit [m/s], the ego's desired speed [m/s] and the configured noise stds
+    (position [m], speed [m/s], heading [rad]). Never holds
     hidden driver parameters or intentions."""
 
     time: float
@@ -50,6 +51,7 @@ class Scene:
     position_std: float = 0.0
     speed_std: float = 0.0
     dt: float = 0.1
+    heading_std: float = 0.0
 
     @property
     def n(self) -> int:

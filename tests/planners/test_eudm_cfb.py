@@ -22,12 +22,17 @@ def test_belief_follows_the_rule_softly():
         dict(lane=0, ds=20, speed=25, d=-0.6, d_dot=-0.8),  # drifting right (toward lane 1)
         dict(lane=2, ds=20, speed=25, d=0.6, d_dot=0.8),    # drifting left
         dict(lane=1, ds=40, speed=25),                       # lane keeping
-        dict(lane=0, ds=-30, speed=25, d=0.0, d_dot=-0.5),   # ambiguous early drift
+        dict(lane=0, ds=-30, speed=25, d=0.0, d_dot=-0.2),   # slow early drift
     ])
     assert np.argmax(probs[0]) == RIGHT and probs[0, RIGHT] > 0.9
     assert np.argmax(probs[1]) == LEFT and probs[1, LEFT] > 0.9
     assert probs[2, KEEP] > 0.95
-    assert 0.1 < probs[3, RIGHT] < 0.9  # the hard rule says LK; the belief hedges
+    # the hard rule says LK; noise-free, a lane keeper never drifts away at 0.2 m/s, so the
+    # belief flags it; with 0.01 rad heading noise reported (0.25 m/s of d_dot) the same
+    # reading is within noise and the belief stays near the prior
+    assert probs[3, RIGHT] > 0.5
+    noisy = _setup([dict(lane=0, ds=-30, speed=25, d=0.0, d_dot=-0.2)], heading_std=0.01)[3]
+    assert noisy[0, RIGHT] < 0.1
     assert cfb.rule_intentions(p, c).tolist() == [RIGHT, LEFT, KEEP, KEEP]
     np.testing.assert_allclose(probs.sum(axis=1), 1.0)
     assert probs[0, LEFT] == 0.0  # lane 0 has no left neighbour
@@ -44,7 +49,7 @@ def test_noise_spreads_probability():
 
 def test_cfb_selects_the_drifting_vehicle_and_ignores_far_lane_keeper():
     scene, c, p, probs, key = _setup([
-        dict(lane=0, ds=15, speed=24, d=0.0, d_dot=-0.5, id=5),  # left lane, starting to drift in
+        dict(lane=0, ds=15, speed=24, d=0.0, d_dot=-0.1, id=5),  # left lane, starting to drift in
         dict(lane=2, ds=120, speed=26, id=8),                       # far, lane keeping
     ], ego_lane=1)
     assert set(scene.ids[key]) == {5, 8}

@@ -6,15 +6,20 @@ EPSILON describes CFB only in words (never released); this is the project's desi
 1. **Belief** over each perceived vehicle's lateral intention {LK, LCL, LCR}: a Bayes filter
    (hidden Markov model) over the three hypotheses, fed at every call with the vehicle's
    offset d from its nearest lane centre and lateral speed d_dot (left-positive). It is a soft,
-   noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s): lane keeping
+   noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s), calibrated on
+   this project's traffic (``tests/planners/test_belief_calibration.py``): lane keeping
    explains a lateral speed that brings the car back to its centre, d_dot ~ N(-d / 1.5 s,
-   sigma_K^2) with sigma_K = 0.35 / 2 m/s (EPSILON's threshold is its 2-sigma bound), while
-   a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its side. Perception noise enters both
-   variances: the lateral-speed std (heading noise ``cfb_heading_std`` x speed, fused with the
-   tracked offset difference, whose std comes from ``scene.position_std``) and the offset's
-   ``position_std`` / 1.5 s. So a sharp cut-in (d_dot of 1.5 m/s while still near its lane
-   centre) is believed at once, a slow early drift gets a moderate probability, and noise that
-   a hard rule would flip on only moves the belief a little. Tracks (by id) carry the belief
+   sigma_K^2), where sigma_K is small at the centre (``cfb_keep_lat_std`` 0.03 m/s: simulated
+   lane keepers drift away from their centre at under 0.011 m/s 99 % of the time), grows with
+   |d| / 1.5 s while the car is moving back (``cfb_return_spread``) and, for
+   ``cfb_settle_time`` after a car arrived in its lane, by ``cfb_settle_lat_std`` (the
+   overshoot that ends a lane change); a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its
+   side. Perception noise enters both variances: the lateral-speed std (heading noise, the
+   scene's ``heading_std`` plus ``cfb_heading_std``, x speed, fused with the tracked offset
+   difference, whose std comes from ``scene.position_std``) and the offset's ``position_std``
+   / 1.5 s. So a sharp cut-in is believed at once and so is, without sensor noise, the slow
+   drift (0.1-0.3 m/s) that precedes one, while noise that a hard rule would flip on only
+   moves the belief a little. Tracks (by id) carry the belief
    over time with transition rates (a lane keeper starts a change at ``cfb_start_rate``, a
    change ends after ``cfb_lc_duration`` on average); a new track starts from the prior
    (``cfb_prior`` per available side); a vehicle whose nearest lane changed restarts.
@@ -70,7 +75,9 @@ def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> n
     a side without a lane."""
     tau = c.cfb_return_time
     obs_var = p.d_dot_std**2 + (position_std / tau) ** 2
-    var_k = (0.5 * c.lat_vel_th) ** 2 + obs_var
+    settle = c.cfb_settle_lat_std * np.exp(-p.lane_age / c.cfb_settle_time)
+    returning = np.where(p.d * p.d_dot < 0.0, c.cfb_return_spread * p.d / tau, 0.0)
+    var_k = c.cfb_keep_lat_std**2 + returning**2 + settle**2 + obs_var
     var_lc = c.cfb_lc_lat_std**2 + obs_var
 
     def gauss(x, mean, var):

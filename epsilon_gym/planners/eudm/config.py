@@ -43,9 +43,16 @@ class EudmConfig:
     lat_vel_th: float = 0.35        # [m/s] ... and d-dot > 0.35 -> LCL (mirrored for LCR)
     # ---- CFB (this project's design, see cfb.py) ---------------------------------------------
     cfb_return_time: float = 1.5    # [s] lane keeping: d_dot ~ -d / this (back to the centre)
+    cfb_keep_lat_std: float = 0.03  # [m/s] lane keeping's d_dot spread at the lane centre,
+                                    # calibrated on the simulated lane keepers (99 % drift
+                                    # away from their centre slower than 0.011 m/s)
+    cfb_return_spread: float = 1.0  # moving back toward the centre, the spread grows by this
+                                    # x |d| / return time (returns come at varied rates)
+    cfb_settle_lat_std: float = 0.75  # [m/s] extra spread just after a vehicle arrived in its
+    cfb_settle_time: float = 1.7      # [s] lane (overshoot), decaying with this time constant
     cfb_lc_lat_speed: float = 1.0   # [m/s] mean |d_dot| of a lane change
     cfb_lc_lat_std: float = 0.6     # [m/s] its spread
-    cfb_heading_std: float = 0.0    # [rad] assumed heading noise (the Scene does not carry it)
+    cfb_heading_std: float = 0.0    # [rad] heading noise assumed on top of scene.heading_std
     cfb_prior: float = 0.05         # prior probability of each available lane change
     cfb_start_rate: float = 0.05    # [1/s] rate at which a lane keeper starts a lane change
     cfb_lc_duration: float = 3.0    # [s] mean duration of a lane change (its end rate)

@@ -13,11 +13,12 @@ from ...traffic.scene import EgoState, Scene
 def make_scene(agents: list[dict] = (), ego_lane: int = 1, ego_s: float = 500.0, ego_speed: float = 25.0,
                lanes: int = 3, time: float = 0.0, road: RoadGeometry | None = None,
                desired_speed: float = 30.0, position_std: float = 0.0,
-               ego_target_lane: int | None = None) -> Scene:
+               ego_target_lane: int | None = None, heading_std: float = 0.0) -> Scene:
     """A scene on ``straight_highway(lanes)``. Each agent is a dict with ``lane``, ``ds`` [m]
     (centre ahead of the ego along the road), ``speed`` [m/s] and optional ``d`` [m] (offset
     from its lane centre, left-positive), ``d_dot`` [m/s] (lateral speed, left-positive),
-    ``id``, ``length``, ``width``."""
+    ``id``, ``length``, ``width``. ``position_std`` [m] and ``heading_std`` [rad] are the noise
+    levels the scene reports (no noise is added)."""
     road = road or straight_highway(lanes)
     ex, ey, eh = (float(v) for v in to_cartesian(road.lanes[ego_lane], ego_s, 0.0))
     ego = EgoState(x=ex, y=ey, heading=eh, speed=ego_speed, accel=0.0, length=5.0, width=2.0,
@@ -38,4 +39,4 @@ def make_scene(agents: list[dict] = (), ego_lane: int = 1, ego_s: float = 500.0,
     return Scene(time=time, ego=ego, road=road, speed_limit=road.lanes[ego_lane].speed_limit,
                  desired_speed=desired_speed, ids=arr(ids, np.int64), x=arr(xs), y=arr(ys),
                  heading=arr(hs), speed=arr(vs), length=arr(ls), width=arr(ws),
-                 position_std=position_std)
+                 position_std=position_std, heading_std=heading_std)
