@@ -9,14 +9,17 @@ reaction up to 0.5 s late, and the tracker held a smoothed mean of the planned b
 the tracker runs every 0.1 s, while planning runs every ``replan_period`` [s] (0.5 s, EUDM's
 usual rate) or at once when the current trajectory is in conflict with the scene (a vehicle
 ahead, predicted at constant velocity, inside its footprint within ``conflict_horizon`` [s]),
-the last cycle had to fall back, or the last decision brakes harder than ``urgent_decel``
+a nearby vehicle newly looks like it is changing into the ego's lane (``intention``: the onset
+of a cut-in, read by CFB's belief model), the last cycle had to fall back, or the last
+decision brakes harder than ``urgent_decel``
 [m/s^2] within its first second (urgent: a cut-in or a braking leader evolves faster than the
 period, so EUDM and SSC then plan on every new perception).
 
 A planning cycle: ``scene = env.unwrapped.perceive()``; ``decision = EudmPlanner().plan(scene)``;
 ``result = SscPlanner().plan(scene, decision)``; if SSC fails, a fallback trajectory (previous
 trajectory if still valid against the scene and the decision, else a comfortable stop, else
-maximum braking; see ``planners/control/fallback.py``). SSC's own last resort, an emergency
+maximum braking, or EUDM's own collision-free ego rollout where no braking avoids a collision;
+see ``planners/control/fallback.py``). SSC's own last resort, an emergency
 stop that may swerve around a vehicle stopping ahead, is reported as the fallback kind
 ``"emergency_stop"``. Every step the tracker turns the current trajectory into
 ``[a_norm, steer_norm]``. ``last_info`` exposes the decision, the SSC
@@ -48,8 +51,9 @@ class EudmSscAgent:
     """EUDM + SSC + tracker (see the module docstring). ``eudm_config`` goes to
     ``EudmPlanner``; ``strict`` re-raises behaviour-planner exceptions instead of falling back;
     ``lc_hold`` [s]: lane-change commitment (see ``_commit_lane_change``); ``replan_period``
-    [s], ``conflict_horizon`` [s] and ``urgent_decel`` [m/s^2]: see the module docstring (a
-    ``replan_period`` at or below the env's policy period replans every step)."""
+    [s], ``conflict_horizon`` [s], ``urgent_decel`` [m/s^2] and ``intention_range`` [m]: see
+    the module docstring (a ``replan_period`` at or below the env's policy period replans every
+    step)."""
 
     # merged by the runners (with_agent_config); 10 Hz: see the module docstring
     env_config = {"action": {"type": "continuous"}, "policy_frequency": 10}
@@ -58,7 +62,8 @@ class EudmSscAgent:
                  tracker_config: TrackerConfig | None = None,
                  fallback_config: FallbackConfig | None = None, strict: bool = False,
                  lc_hold: float = 2.0, replan_period: float = 0.5,
-                 conflict_horizon: float = 2.0, urgent_decel: float = 3.0) -> None:
+                 conflict_horizon: float = 2.0, urgent_decel: float = 3.0,
+                 intention_range: float = 40.0) -> None:
         self.eudm_config = eudm_config
         self.ssc_config = ssc_config
         self.tracker_config = tracker_config
@@ -68,7 +73,9 @@ class EudmSscAgent:
         self.replan_period = replan_period
         self.conflict_horizon = conflict_horizon
         self.urgent_decel = urgent_decel
+        self.intention_range = intention_range
         self._planned_at = -np.inf
+        self._changers_at_plan: tuple[set, set] = (set(), set())
         self._lane, self._came_from, self._entered = None, None, -np.inf
         self.env = None
         self.eudm = None
@@ -93,6 +100,7 @@ class EudmSscAgent:
         self.trajectory = None
         self.last_info = {}
         self._planned_at = -np.inf
+        self._changers_at_plan = (set(), set())
         self._lane, self._came_from, self._entered = None, None, -np.inf
 
     def _urgent(self, decision) -> bool:
@@ -120,7 +128,39 @@ class EudmSscAgent:
         tau = scene.time - float(traj.meta.get("t0", scene.time))
         if collides(scene, traj, tau, self.conflict_horizon, 0.0, ahead_only=True):
             return "conflict"
+        if self._new_lane_changer(scene):
+            return "intention"
         return None
+
+    def _lane_changers(self, scene) -> tuple[set, set]:
+        """Ids of the vehicles in a lane next to the ego's, within ``intention_range`` [m] along
+        it, that look like they are moving into the ego's lane (one-shot CFB belief, the model
+        EUDM tracks): at least ``cfb_branch_prob``, and more likely than not."""
+        from ..planners.eudm import EudmConfig, cfb
+        from ..planners.eudm.world import perceive
+
+        if scene.n == 0:
+            return set(), set()
+        c = getattr(self.eudm, "config", None)
+        c = c if isinstance(c, EudmConfig) else EudmConfig()
+        p = perceive(scene, c)
+        ego_lane = int(p.frame.nearest[0])
+        road = scene.road
+        probs = cfb.soft_intentions(p, scene.position_std, c)
+        into = np.where(road.right_ids[p.lane] == ego_lane, probs[:, 2],
+                        np.where(road.left_ids[p.lane] == ego_lane, probs[:, 1], 0.0))
+        into = np.where(np.abs(p.ds) < self.intention_range, into, 0.0)
+        ids = np.asarray(scene.ids)
+        return set(ids[into >= c.cfb_branch_prob].tolist()), set(ids[into >= 0.5].tolist())
+
+    def _new_lane_changer(self, scene) -> bool:
+        """Whether a vehicle newly looks like it is moving into the ego's lane since the last
+        planning cycle (``_lane_changers``: newly possible, or newly likely): a cut-in's drift
+        then replans at once instead of up to a period later. Each vehicle triggers at most
+        once per level, so a car EUDM chooses not to branch on does not replan every step."""
+        possible, likely = self._lane_changers(scene)
+        seen_possible, seen_likely = self._changers_at_plan
+        return bool(possible - seen_possible or likely - seen_likely)
 
     def act(self, observation: Any, info: dict) -> np.ndarray:
         if self.env is None:
@@ -137,6 +177,7 @@ class EudmSscAgent:
                                              "total": 1e3 * (t1 - t0)})
             return action
         self._planned_at = scene.time
+        self._changers_at_plan = self._lane_changers(scene)
         scene = self._with_own_target_lane(scene)
         decision, error = None, None
         try:

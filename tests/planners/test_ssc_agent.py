@@ -90,6 +90,27 @@ def test_declares_10_hz_and_tracks_between_planning_cycles(fake_eudm):
     assert agent.last_info["replan_reason"] == "conflict"
 
 
+def test_replans_at_the_onset_of_a_cut_in(fake_eudm):
+    """Between planning cycles a car in the next lane that starts drifting toward the ego's lane
+    (0.2 m/s, which CFB's belief reads as a lane change) makes the agent replan at once
+    (reason "intention"); one drifting away does not."""
+    from epsilon_gym.planners.eudm.scenes import make_scene as eudm_scene
+
+    scenes = {}
+    env = _env(eudm_scene([dict(lane=1, ds=8, speed=22)], lanes=4, ego_lane=2, time=0.0))
+    env.unwrapped.config["policy_frequency"] = 10
+    env.unwrapped.perceive = lambda: scenes["now"]
+    agent = EudmSscAgent()
+    agent.reset(env, 0)
+    reasons = []
+    for k, d_dot in enumerate([0.0, 0.0, 0.2, -0.2]):  # left-positive: lane 1 -> lane 2 is -
+        scenes["now"] = eudm_scene([dict(lane=1, ds=8, speed=22, d=0.0, d_dot=d_dot, id=3)],
+                                   lanes=4, ego_lane=2, ego_s=500.0 + 2.5 * k, time=0.1 * k)
+        agent.act(None, {})
+        reasons.append(agent.last_info["replan_reason"])
+    assert reasons == ["start", None, None, "intention"]
+
+
 def _scripted_cut_in(policy_frequency: int, gap: float = 6.0, deficit: float = 3.0,
                      t_cut: float = 0.3, lat_speed: float = 1.5, brake: float = 3.0,
                      duration: float = 5.0) -> tuple[bool, float]:

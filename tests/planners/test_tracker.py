@@ -142,3 +142,21 @@ def test_hold_period_matters_for_tracking_a_hard_brake():
                       curvature=z, meta={"t0": 0.0})
     err = {hold: _drive(traj, 0.0, 4.0, 0.0, 20.0, 4.0, hold=hold)[1].max() for hold in (0.1, 0.5)}
     assert err[0.1] < 0.5 * err[0.5]
+
+
+def test_decision_rollout_when_braking_cannot_avoid_the_collision():
+    """A car stands 30 m ahead in the ego's lane at 20 m/s: even 5 m/s^2 cannot stop in time,
+    so a collision-free evasive lane change of the behaviour decision is driven instead; a
+    decision that stays in the blocked lane still ends in maximum braking."""
+    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 135.0, 0.0)])
+    swerve = make_decision(scene, target_lane=0, accel=0.0, lc_duration=1.5)
+    traj, kind = fallback_trajectory(scene, None, scene.time, decision=swerve)
+    assert kind == "decision" and traj.meta["ref_lane"] == 0
+    np.testing.assert_allclose(traj.x, swerve.ego_states["x"])
+    assert traj.t[0] == 0.0 and np.all(np.isfinite(traj.curvature))
+    stay = make_decision(scene, accel=0.0)
+    assert fallback_trajectory(scene, None, scene.time, decision=stay)[1] == "max_brake"
+    # with room to stop, braking is preferred over swerving
+    far = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 160.0, 0.0)])
+    kind = fallback_trajectory(far, None, far.time, decision=make_decision(far, target_lane=0))[1]
+    assert kind in ("comfort_stop", "max_brake")

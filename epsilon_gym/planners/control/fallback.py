@@ -4,8 +4,11 @@ Order (issue 4): the previous trajectory if it is still valid; else a comfortabl
 the current lane (``comfort_decel``) if it hits no vehicle ahead and brakes at least about as
 hard as the decision's ego rollout (the speed test below: a decision that brakes at 5 m/s^2
 for a cut-in must not become a 3 m/s^2 stop); else maximum braking
-(``max_decel``, the continuous action's limit). Vehicles behind are ignored for the two stops:
-braking cannot avoid them.
+(``max_decel``, the continuous action's limit) when it hits no vehicle ahead; else, when
+braking in the lane cannot avoid a collision (a cut-in at close range) and the behaviour
+decision's own ego rollout (EUDM's closed-loop forward simulation, e.g. an evasive lane
+change) is collision-free, that rollout (kind ``"decision"``); else maximum braking anyway.
+Vehicles behind are ignored for the stops: braking cannot avoid them.
 
 "Valid" for the previous trajectory: not expired (``min_remaining`` left), collision-free over
 ``check_horizon`` against the other vehicles predicted at constant velocity *and*, when the
@@ -134,10 +137,30 @@ def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision
     return bool(np.any(v_prev > v_dec + tol))
 
 
+def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
+    """The decision's ego rollout as a trajectory (world frame, t from the scene time;
+    curvature from the heading change per arc length)."""
+    es = decision.ego_states
+    t = np.asarray(es["t"], float)
+    t = t - t[0]
+    x, y = np.asarray(es["x"], float), np.asarray(es["y"], float)
+    heading = np.unwrap(np.asarray(es["heading"], float))
+    speed = np.asarray(es["speed"], float)
+    accel = np.asarray(es.get("accel", np.gradient(speed, t) if len(t) > 1 else np.zeros_like(t)), float)
+    if len(t) > 1:
+        ds = np.maximum(np.gradient(np.cumsum(np.r_[0.0, np.hypot(np.diff(x), np.diff(y))])), 1e-3)
+        curvature = np.where(speed > 0.5, np.gradient(heading) / ds, 0.0)
+    else:
+        curvature = np.zeros_like(t)
+    return Trajectory(t=t, x=x, y=y, heading=heading, speed=speed, accel=accel, curvature=curvature,
+                      meta={"planner": "fallback", "kind": "decision", "t0": scene.time,
+                            "ref_lane": int(decision.target_lane)})
+
+
 def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                         config: FallbackConfig | None = None,
                         decision: Decision | None = None) -> tuple[Trajectory, str]:
-    """(trajectory, kind) with kind in {"previous", "comfort_stop", "max_brake"}; ``now`` [s]
+    """(trajectory, kind) with kind in {"previous", "comfort_stop", "decision", "max_brake"}; ``now`` [s]
     is the scene time, ``previous.meta["t0"]`` the time that trajectory started; ``decision``
     (optional) the current behaviour decision, used to judge validity (module docstring)."""
     cfg = config or FallbackConfig()
@@ -159,4 +182,13 @@ def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
             and not collides(scene, stop, 0.0, horizon, cfg.margin, ahead_only=True,
                              dt=cfg.check_dt, decision=decision):
         return stop, "comfort_stop"
-    return stop_trajectory(scene, cfg.max_decel, cfg.sample_dt, "max_brake"), "max_brake"
+    brake = stop_trajectory(scene, cfg.max_decel, cfg.sample_dt, "max_brake")
+    if decision is not None and len(decision.ego_states.get("t", ())) >= 2:
+        horizon = min(cfg.check_horizon, float(brake.t[-1]))
+        if collides(scene, brake, 0.0, horizon, cfg.margin, ahead_only=True, dt=cfg.check_dt,
+                    decision=decision):
+            seed = decision_trajectory(scene, decision)
+            horizon = min(cfg.check_horizon, float(seed.t[-1]))
+            if not collides(scene, seed, 0.0, horizon, cfg.margin, dt=cfg.check_dt, decision=decision):
+                return seed, "decision"
+    return brake, "max_brake"

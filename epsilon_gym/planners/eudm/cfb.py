@@ -14,7 +14,8 @@ EPSILON describes CFB only in words (never released); this is the project's desi
    |d| / 1.5 s while the car is moving back (``cfb_return_spread``) and, for
    ``cfb_settle_time`` after a car arrived in its lane, by ``cfb_settle_lat_std`` (the
    overshoot that ends a lane change); a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its
-   side. Perception noise enters both variances: the lateral-speed std (heading noise, the
+   side, and a lateral speed away from that side is judged with lane keeping's spread (so a
+   drift to one side is not also read as a lane change to the other). Perception noise enters both variances: the lateral-speed std (heading noise, the
    scene's ``heading_std`` plus ``cfb_heading_std``, x speed, fused with the tracked offset
    difference, whose std comes from ``scene.position_std``) and the offset's ``position_std``
    / 1.5 s. So a sharp cut-in is believed at once and so is, without sensor noise, the slow
@@ -84,8 +85,13 @@ def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> n
         return np.exp(-0.5 * (x - mean) ** 2 / var) / np.sqrt(var)
 
     lk = gauss(p.d_dot, -p.d / tau, var_k)
-    ll = np.where(p.left_ok, gauss(p.d_dot, c.cfb_lc_lat_speed, var_lc), 0.0)
-    lr = np.where(p.right_ok, gauss(p.d_dot, -c.cfb_lc_lat_speed, var_lc), 0.0)
+
+    def lane_change(v):  # v: lateral speed toward the side; moving the other way decays like LK
+        away = np.minimum(v, 0.0)
+        return gauss(np.maximum(v, 0.0), c.cfb_lc_lat_speed, var_lc) * np.exp(-0.5 * away**2 / var_k)
+
+    ll = np.where(p.left_ok, lane_change(p.d_dot), 0.0)
+    lr = np.where(p.right_ok, lane_change(-p.d_dot), 0.0)
     return np.column_stack([lk, ll, lr]) + 1e-300
 
 
