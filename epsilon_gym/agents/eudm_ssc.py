@@ -156,8 +156,9 @@ class EudmSscAgent:
     def _new_lane_changer(self, scene) -> bool:
         """Whether a vehicle newly looks like it is moving into the ego's lane since the last
         planning cycle (``_lane_changers``: newly possible, or newly likely): a cut-in's drift
-        then replans at once instead of up to a period later. Each vehicle triggers at most
-        once per level, so a car EUDM chooses not to branch on does not replan every step."""
+        then replans at once instead of up to a period later. The sets are taken again at every
+        planning cycle, so a car that stays flagged (one EUDM chose not to branch on, say) does
+        not make the agent replan at every step."""
         possible, likely = self._lane_changers(scene)
         seen_possible, seen_likely = self._changers_at_plan
         return bool(possible - seen_possible or likely - seen_likely)

@@ -37,3 +37,16 @@ class Decision:
     timing_ms: dict[str, float] = field(default_factory=dict)
     rollouts: int = 0
     dt: float = 0.2
+
+    def times_from(self, now: float) -> np.ndarray:
+        """``ego_states["t"]`` as seconds from the scene time ``now`` [s]; accepts times that
+        are relative already (t[0] = 0) or absolute scene times."""
+        return relative_times(np.asarray(self.ego_states["t"], float), now, self.dt)
+
+
+def relative_times(t: np.ndarray, now: float, dt: float) -> np.ndarray:
+    """Decision sample times ``t`` [s] as seconds from the scene time ``now`` (absolute times
+    start within one step ``dt`` of ``now``; anything else is taken as relative)."""
+    if now > 0 and t.size and np.all(t >= now - 1e-6) and t[0] - now <= dt + 1e-6:
+        return t - now
+    return t

@@ -149,7 +149,7 @@ def test_decision_rollout_when_braking_cannot_avoid_the_collision():
     so a collision-free evasive lane change of the behaviour decision is driven instead; a
     decision that stays in the blocked lane still ends in maximum braking."""
     scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 135.0, 0.0)])
-    swerve = make_decision(scene, target_lane=0, accel=0.0, lc_duration=1.5)
+    swerve = make_decision(scene, target_lane=0, accel=0.0, lc_duration=1.5, include_t0=True)
     traj, kind = fallback_trajectory(scene, None, scene.time, decision=swerve)
     assert kind == "decision" and traj.meta["ref_lane"] == 0
     np.testing.assert_allclose(traj.x, swerve.ego_states["x"])

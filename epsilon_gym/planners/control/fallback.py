@@ -67,8 +67,7 @@ def predictions(scene: Scene, rel: np.ndarray, decision: Decision | None = None)
                     np.broadcast_to(h, (len(rel), scene.n)), scene.length, scene.width))
     ag = decision.agent_states if decision is not None else None
     if ag and len(np.asarray(ag.get("ids", ()))):
-        t = np.asarray(decision.ego_states["t"], float)
-        t = t - scene.time if scene.time > 0 and t[0] >= scene.time - 1e-6 else t
+        t = decision.times_from(scene.time)
         m = len(np.asarray(ag["ids"]))
         xs = np.asarray(ag["x"], float).reshape(len(t), m)
         ys = np.asarray(ag["y"], float).reshape(len(t), m)
@@ -129,8 +128,7 @@ def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1, kind: st
 
 def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision: Decision,
                           now: float, tol: float) -> bool:
-    t = np.asarray(decision.ego_states["t"], float)
-    t = t - now if now > 0 and t[0] >= now - 1e-6 else t
+    t = decision.times_from(now)
     rel = np.arange(0.0, horizon + 1e-9, 0.1)
     v_prev = np.interp(np.minimum(tau + rel, prev.t[-1]), prev.t, prev.speed)
     v_dec = np.interp(rel, t, np.asarray(decision.ego_states["speed"], float))
@@ -139,10 +137,10 @@ def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision
 
 def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
     """The decision's ego rollout as a trajectory (world frame, t from the scene time;
-    curvature from the heading change per arc length)."""
+    curvature from the heading change per arc length). Unlike the stops it is checked against
+    every vehicle when reused as the previous trajectory."""
     es = decision.ego_states
-    t = np.asarray(es["t"], float)
-    t = t - t[0]
+    t = decision.times_from(scene.time)
     x, y = np.asarray(es["x"], float), np.asarray(es["y"], float)
     heading = np.unwrap(np.asarray(es["heading"], float))
     speed = np.asarray(es["speed"], float)
@@ -153,7 +151,7 @@ def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
     else:
         curvature = np.zeros_like(t)
     return Trajectory(t=t, x=x, y=y, heading=heading, speed=speed, accel=accel, curvature=curvature,
-                      meta={"planner": "fallback", "kind": "decision", "t0": scene.time,
+                      meta={"planner": "eudm_rollout", "kind": "decision", "t0": scene.time,
                             "ref_lane": int(decision.target_lane)})
 
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from ...traffic.frenet import heading_to_frenet, lane_curvature, to_cartesian, to_frenet
 from ...traffic.scene import Scene, Trajectory
-from ..decision import Decision
+from ..decision import Decision, relative_times
 from .bezier import bernstein_basis
 from .corridor import CorridorConfig, Cube, build_corridor
 from .frenet_traj import frenet_to_world
@@ -107,13 +107,6 @@ class SscResult:
     message: str = ""
     truncated: bool = False
     grid: SdtGrid | None = field(default=None, repr=False)
-
-
-def _relative_times(t: np.ndarray, now: float, dt: float) -> np.ndarray:
-    """Decision sample times as seconds from the scene time (accepts absolute or relative)."""
-    if now > 0 and t.size and np.all(t >= now - 1e-6) and t[0] - now <= dt + 1e-6:
-        return t - now
-    return t
 
 
 class SscPlanner:
@@ -310,7 +303,7 @@ class SscPlanner:
             if arr.shape != (len(t), m) or not np.all(np.isfinite(arr)):
                 return f"agent_states[{key!r}] must be finite with shape ({len(t)}, {m})"
         dt = cfg.grid.t_res
-        t_rel = _relative_times(t, scene.time, decision.dt)
+        t_rel = relative_times(t, scene.time, decision.dt)
         if np.any(np.diff(t_rel) <= 0):
             return "ego_states times are not increasing"
         keep = t_rel > 1e-6
@@ -409,7 +402,7 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     lane = scene.road.lanes[scene.ego.lane]
     es = decision.ego_states
     try:
-        t = _relative_times(np.asarray(es["t"], float), scene.time, decision.dt)
+        t = relative_times(np.asarray(es["t"], float), scene.time, decision.dt)
         s, _ = to_frenet(lane, np.asarray(es["x"], float), np.asarray(es["y"], float))
     except (KeyError, ValueError, TypeError):
         return None
@@ -434,7 +427,7 @@ def braking_decision(scene: Scene, decision: Decision, decel: float,
 
     lane = scene.road.lanes[scene.ego.lane]
     try:
-        t = _relative_times(np.asarray(decision.ego_states["t"], float), scene.time, decision.dt)
+        t = decision.times_from(scene.time)
     except (KeyError, ValueError, TypeError):
         return None
     if len(t) < 2 or decel <= 0:
