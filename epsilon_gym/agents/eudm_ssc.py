@@ -76,6 +76,7 @@ class EudmSscAgent:
         self.intention_range = intention_range
         self._planned_at = -np.inf
         self._changers_at_plan: tuple[set, set] = (set(), set())
+        self._changers_memo: tuple = (None, None)
         self._lane, self._came_from, self._entered = None, None, -np.inf
         self.env = None
         self.eudm = None
@@ -101,6 +102,7 @@ class EudmSscAgent:
         self.last_info = {}
         self._planned_at = -np.inf
         self._changers_at_plan = (set(), set())
+        self._changers_memo = (None, None)
         self._lane, self._came_from, self._entered = None, None, -np.inf
 
     def _urgent(self, decision) -> bool:
@@ -135,23 +137,27 @@ class EudmSscAgent:
     def _lane_changers(self, scene) -> tuple[set, set]:
         """Ids of the vehicles in a lane next to the ego's, within ``intention_range`` [m] along
         it, that look like they are moving into the ego's lane (one-shot CFB belief, the model
-        EUDM tracks): at least ``cfb_branch_prob``, and more likely than not."""
-        from ..planners.eudm import EudmConfig, cfb
+        EUDM tracks): at least ``cfb_branch_prob``, and more likely than not. Computed once per
+        scene (the replan check and the planning cycle of one step share it)."""
+        if self._changers_memo[0] is scene:
+            return self._changers_memo[1]
+        from ..planners.eudm import cfb
         from ..planners.eudm.world import perceive
 
-        if scene.n == 0:
-            return set(), set()
-        c = getattr(self.eudm, "config", None)
-        c = c if isinstance(c, EudmConfig) else EudmConfig()
-        p = perceive(scene, c)
-        ego_lane = int(p.frame.nearest[0])
-        road = scene.road
-        probs = cfb.soft_intentions(p, scene.position_std, c)
-        into = np.where(road.right_ids[p.lane] == ego_lane, probs[:, 2],
-                        np.where(road.left_ids[p.lane] == ego_lane, probs[:, 1], 0.0))
-        into = np.where(np.abs(p.ds) < self.intention_range, into, 0.0)
-        ids = np.asarray(scene.ids)
-        return set(ids[into >= c.cfb_branch_prob].tolist()), set(ids[into >= 0.5].tolist())
+        out: tuple[set, set] = (set(), set())
+        if scene.n:
+            c = self.eudm.config
+            p = perceive(scene, c)
+            ego_lane = int(p.frame.nearest[0])
+            road = scene.road
+            probs = cfb.soft_intentions(p, scene.position_std, c)
+            into = np.where(road.right_ids[p.lane] == ego_lane, probs[:, 2],
+                            np.where(road.left_ids[p.lane] == ego_lane, probs[:, 1], 0.0))
+            into = np.where(np.abs(p.ds) < self.intention_range, into, 0.0)
+            ids = np.asarray(scene.ids)
+            out = set(ids[into >= c.cfb_branch_prob].tolist()), set(ids[into >= 0.5].tolist())
+        self._changers_memo = (scene, out)
+        return out
 
     def _new_lane_changer(self, scene) -> bool:
         """Whether a vehicle newly looks like it is moving into the ego's lane since the last

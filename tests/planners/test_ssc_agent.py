@@ -11,7 +11,9 @@ from epsilon_gym.planners.ssc.testing import make_decision, make_scene
 
 class _FakeEudm:
     def __init__(self, config=None):
-        self.config = config
+        from epsilon_gym.planners.eudm import EudmConfig
+
+        self.config = config or EudmConfig()  # as EudmPlanner
 
     def plan(self, scene):
         return make_decision(scene)
@@ -185,14 +187,14 @@ def test_behaviour_planner_sees_the_agents_own_target_lane(monkeypatch):
     seen = []
 
     class _Recording(_FakeEudm):
-        def plan(self, scene):
+        def plan(self, scene):  # always changes to lane 2
             seen.append(scene.ego.target_lane)
-            return make_decision(scene, target_lane=self.config)
+            return make_decision(scene, target_lane=2)
 
     stale = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 200.0, 20.0)])
     stale = dataclasses.replace(stale, ego=dataclasses.replace(stale.ego, target_lane=0))
     monkeypatch.setattr(eudm_pkg, "EudmPlanner", _Recording, raising=False)
-    agent = EudmSscAgent(eudm_config=2)  # the recording planner always changes to lane 2
+    agent = EudmSscAgent()
     agent.reset(_env(stale), 0)
     agent.act(None, {})
     assert seen == [1] and agent.trajectory.meta["ref_lane"] == 2

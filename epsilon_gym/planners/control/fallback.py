@@ -136,21 +136,17 @@ def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision
 
 
 def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
-    """The decision's ego rollout as a trajectory (world frame, t from the scene time;
-    curvature from the heading change per arc length). Unlike the stops it is checked against
-    every vehicle when reused as the previous trajectory."""
+    """The decision's ego rollout (at least two samples) as a trajectory (world frame, t from
+    the scene time; curvature from the heading change per arc length). Unlike the stops it is
+    checked against every vehicle when reused as the previous trajectory."""
     es = decision.ego_states
-    t = decision.times_from(scene.time)
     x, y = np.asarray(es["x"], float), np.asarray(es["y"], float)
     heading = np.unwrap(np.asarray(es["heading"], float))
     speed = np.asarray(es["speed"], float)
-    accel = np.asarray(es.get("accel", np.gradient(speed, t) if len(t) > 1 else np.zeros_like(t)), float)
-    if len(t) > 1:
-        ds = np.maximum(np.gradient(np.cumsum(np.r_[0.0, np.hypot(np.diff(x), np.diff(y))])), 1e-3)
-        curvature = np.where(speed > 0.5, np.gradient(heading) / ds, 0.0)
-    else:
-        curvature = np.zeros_like(t)
-    return Trajectory(t=t, x=x, y=y, heading=heading, speed=speed, accel=accel, curvature=curvature,
+    ds = np.maximum(np.gradient(np.r_[0.0, np.cumsum(np.hypot(np.diff(x), np.diff(y)))]), 1e-3)
+    curvature = np.where(speed > 0.5, np.gradient(heading) / ds, 0.0)
+    return Trajectory(t=decision.times_from(scene.time), x=x, y=y, heading=heading, speed=speed,
+                      accel=np.asarray(es["accel"], float), curvature=curvature,
                       meta={"planner": "eudm_rollout", "kind": "decision", "t0": scene.time,
                             "ref_lane": int(decision.target_lane)})
 

@@ -7,21 +7,22 @@ EPSILON describes CFB only in words (never released); this is the project's desi
    (hidden Markov model) over the three hypotheses, fed at every call with the vehicle's
    offset d from its nearest lane centre and lateral speed d_dot (left-positive). It is a soft,
    noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s), calibrated on
-   this project's traffic (``tests/planners/test_belief_calibration.py``): lane keeping
+   this project's traffic (``python -m epsilon_gym.planners.eudm.calibration``): lane keeping
    explains a lateral speed that brings the car back to its centre, d_dot ~ N(-d / 1.5 s,
-   sigma_K^2), where sigma_K is small at the centre (``cfb_keep_lat_std`` 0.03 m/s: simulated
-   lane keepers drift away from their centre at under 0.011 m/s 99 % of the time), grows with
+   sigma_K^2), where sigma_K is small at the centre (``cfb_keep_lat_std`` 0.03 m/s: settled
+   simulated lane keepers drift away from their centre at under 0.002 m/s 99 % of the time,
+   so 0.03 m/s leaves room for a less regular traffic), grows with
    |d| / 1.5 s while the car is moving back (``cfb_return_spread``) and, for
    ``cfb_settle_time`` after a car arrived in its lane, by ``cfb_settle_lat_std`` (the
    overshoot that ends a lane change); a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its
    side, and a lateral speed away from that side is judged with lane keeping's spread (so a
-   drift to one side is not also read as a lane change to the other). Perception noise enters both variances: the lateral-speed std (heading noise, the
-   scene's ``heading_std`` plus ``cfb_heading_std``, x speed, fused with the tracked offset
-   difference, whose std comes from ``scene.position_std``) and the offset's ``position_std``
-   / 1.5 s. So a sharp cut-in is believed at once and so is, without sensor noise, the slow
-   drift (0.1-0.3 m/s) that precedes one, while noise that a hard rule would flip on only
-   moves the belief a little. Tracks (by id) carry the belief
-   over time with transition rates (a lane keeper starts a change at ``cfb_start_rate``, a
+   drift to one side is not also read as a lane change to the other). Perception noise enters
+   both variances: the lateral-speed std (heading noise, the scene's ``heading_std`` plus
+   ``cfb_heading_std``, x speed, fused with the tracked offset difference, whose std comes
+   from ``scene.position_std``) and the offset's ``position_std`` / 1.5 s. So a sharp cut-in
+   is believed at once and so is, without sensor noise, the slow drift (0.1-0.3 m/s) that
+   precedes one, while noise that a hard rule would flip on only moves the belief a little.
+   Tracks (by id) carry the belief over time with transition rates (a lane keeper starts a change at ``cfb_start_rate``, a
    change ends after ``cfb_lc_duration`` on average); a new track starts from the prior
    (``cfb_prior`` per available side); a vehicle whose nearest lane changed restarts.
    Unavailable sides always get 0.

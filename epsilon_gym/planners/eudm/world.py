@@ -27,8 +27,9 @@ class Perception:
     based, fused with tracked offset differences), ``d_dot_std`` [m/s] its uncertainty,
     ``ds`` [m] arc length ahead of the ego along the ego's lane, ``speed`` [m/s], ``accel``
     [m/s^2] (tracked estimate, 0 if unknown), ``lane_age`` [s] time since it arrived in its
-    lane (inf if unknown or untracked), ``left_ok``/``right_ok`` (a lane exists on that side). ``world``/``frame``: the full imagined traffic (ego = 0, vehicle i = i + 1) and its
-    lane frame."""
+    lane (inf if unknown or untracked), ``left_ok``/``right_ok`` (a lane exists on that side).
+    ``world``/``frame``: the full imagined traffic (ego = 0, vehicle i = i + 1) and its lane
+    frame."""
 
     lane: np.ndarray
     d: np.ndarray
@@ -75,14 +76,14 @@ class Tracker:
             pos = np.clip(np.searchsorted(self.ids, ids), 0, len(self.ids) - 1)
             prev = self.data[pos]
             gap = scene.time - prev[:, 0]
-            seen = (self.ids[pos] == ids) & (gap > 1e-3) & (gap <= self.max_gap)
+            same = (self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap)  # a live track
+            seen = same & (gap > 1e-3)  # ... observed at an earlier time
             safe_gap = np.where(seen, gap, 1.0)
             a_raw = (speed - prev[:, 3]) / safe_gap
             accel = np.where(seen, self.smoothing * a_raw + (1.0 - self.smoothing) * prev[:, 4], 0.0)
             same_lane = seen & (prev[:, 1] == lane)
             d_dot = np.where(same_lane, (d - prev[:, 2]) / safe_gap, 0.0)
             dt = np.where(same_lane, gap, 0.0)
-            same = (self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap)
             arrived = np.where(same & (prev[:, 1] == lane), prev[:, 5],
                                np.where(same, scene.time, -np.inf))
         order = np.argsort(ids)
@@ -116,8 +117,8 @@ def perceive(scene: Scene, config: EudmConfig, tracker: Tracker | None = None) -
     ds = frame.s[1:, ego_lane] - frame.s[0, ego_lane]
     road = scene.road
     return Perception(lane=lane, d=d, d_dot=d_dot, d_dot_std=d_dot_std, ds=ds, speed=speed,
-                      accel=accel, lane_age=lane_age, left_ok=road.left_ids[lane] >= 0, right_ok=road.right_ids[lane] >= 0,
-                      world=world, frame=frame)
+                      accel=accel, lane_age=lane_age, left_ok=road.left_ids[lane] >= 0,
+                      right_ok=road.right_ids[lane] >= 0, world=world, frame=frame)
 
 
 def select_key_vehicles(scene: Scene, p: Perception, config: EudmConfig,
