@@ -6,8 +6,8 @@ import gymnasium as gym
 import numpy as np
 
 import epsilon_gym  # noqa: F401
+from epsilon_gym.bench.calibration import observe_belief as _observe
 from epsilon_gym.planners.eudm import EudmConfig
-from epsilon_gym.planners.eudm.calibration import observe_belief as _observe
 
 
 def test_drifts_are_flagged_and_lane_keepers_are_not():

@@ -3,8 +3,8 @@
 import numpy as np
 
 from epsilon_gym.planners.eudm import EudmConfig, cfb
-from epsilon_gym.planners.eudm.scenes import make_scene
 from epsilon_gym.planners.eudm.world import perceive, select_key_vehicles
+from epsilon_gym.testing import make_lane_scene as make_scene
 from epsilon_gym.traffic.state import KEEP, LEFT, RIGHT
 
 

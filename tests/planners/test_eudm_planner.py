@@ -4,7 +4,7 @@ import numpy as np
 
 from epsilon_gym.planners.decision import Decision
 from epsilon_gym.planners.eudm import EudmConfig, EudmPlanner
-from epsilon_gym.planners.eudm.scenes import make_scene
+from epsilon_gym.testing import make_lane_scene as make_scene
 from epsilon_gym.traffic.collision import boxes_overlap
 from epsilon_gym.traffic.ego_control import ACCELERATE, DECELERATE, split_action
 from epsilon_gym.traffic.state import KEEP

@@ -6,8 +6,8 @@ import pytest
 from epsilon_gym.planners.eudm import EudmConfig
 from epsilon_gym.planners.eudm.dcp_tree import enumerate_sequences, layer_durations, layer_steps
 from epsilon_gym.planners.eudm.rollout import EgoPlan, plan_lanes, simulate
-from epsilon_gym.planners.eudm.scenes import make_scene
 from epsilon_gym.planners.eudm.world import key_world, perceive
+from epsilon_gym.testing import make_lane_scene as make_scene
 from epsilon_gym.traffic.ego_control import EGO_PARAMS, MAINTAIN
 from epsilon_gym.traffic.state import KEEP
 

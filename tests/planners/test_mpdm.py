@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from epsilon_gym.planners.eudm.scenes import make_scene
 from epsilon_gym.planners.mpdm import MpdmPlanner
+from epsilon_gym.testing import make_lane_scene as make_scene
 from epsilon_gym.traffic.ego_control import ACCELERATE, split_action
 from epsilon_gym.traffic.state import KEEP, LEFT
 

@@ -5,12 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
+from epsilon_gym.bench.ssc import bench_ssc
 from epsilon_gym.planners.control.fallback import fallback_trajectory
 from epsilon_gym.planners.ssc import SscConfig, SscFailure, SscPlanner
-from epsilon_gym.planners.ssc.bench import bench_ssc
 from epsilon_gym.planners.ssc.grid import _interp_rows
 from epsilon_gym.planners.ssc.qp import QpConfig, evaluate
-from epsilon_gym.planners.ssc.testing import make_decision, make_scene, random_scenes
+from epsilon_gym.testing import make_decision, make_scene, random_scenes
 from epsilon_gym.traffic.collision import boxes_overlap
 from epsilon_gym.traffic.frenet import lane_heading, to_cartesian, to_frenet
 from epsilon_gym.traffic.road import Lane, RoadGeometry

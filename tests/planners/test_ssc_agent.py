@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from epsilon_gym.agents.eudm_ssc import EudmSscAgent
-from epsilon_gym.planners.ssc.testing import make_decision, make_scene
+from epsilon_gym.testing import make_decision, make_scene
 
 
 class _FakeEudm:
@@ -96,7 +96,7 @@ def test_replans_at_the_onset_of_a_cut_in(fake_eudm):
     """Between planning cycles a car in the next lane that starts drifting toward the ego's lane
     (0.2 m/s, which CFB's belief reads as a lane change) makes the agent replan at once
     (reason "intention"); one drifting away does not."""
-    from epsilon_gym.planners.eudm.scenes import make_scene as eudm_scene
+    from epsilon_gym.testing import make_lane_scene as eudm_scene
 
     scenes = {}
     env = _env(eudm_scene([dict(lane=1, ds=8, speed=22)], lanes=4, ego_lane=2, time=0.0))

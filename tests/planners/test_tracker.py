@@ -5,7 +5,7 @@ import pytest
 
 from epsilon_gym.planners.control import TrackerConfig, TrajectoryTracker, fallback_trajectory
 from epsilon_gym.planners.ssc import SscPlanner
-from epsilon_gym.planners.ssc.testing import make_decision, make_scene
+from epsilon_gym.testing import make_decision, make_scene
 from epsilon_gym.traffic.bicycle import bicycle_step
 from epsilon_gym.traffic.scene import EgoState, Trajectory
 

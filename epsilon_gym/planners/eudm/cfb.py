@@ -7,7 +7,7 @@ EPSILON describes CFB only in words (never released); this is the project's desi
    (hidden Markov model) over the three hypotheses, fed at every call with the vehicle's
    offset d from its nearest lane centre and lateral speed d_dot (left-positive). It is a soft,
    noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s), calibrated on
-   this project's traffic (``python -m epsilon_gym.planners.eudm.calibration``): lane keeping
+   this project's traffic (``python -m epsilon_gym.bench.calibration``): lane keeping
    explains a lateral speed that brings the car back to its centre, d_dot ~ N(-d / 1.5 s,
    sigma_K^2), where sigma_K is small at the centre (``cfb_keep_lat_std`` 0.03 m/s: settled
    simulated lane keepers drift away from their centre at under 0.002 m/s 99 % of the time,

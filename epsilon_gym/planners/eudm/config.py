@@ -46,7 +46,7 @@ class EudmConfig:
     cfb_keep_lat_std: float = 0.03  # [m/s] lane keeping's d_dot spread at the lane centre,
                                     # set from the simulated lane keepers (99 % of the settled
                                     # ones drift away from their centre slower than 0.002 m/s:
-                                    # python -m epsilon_gym.planners.eudm.calibration)
+                                    # python -m epsilon_gym.bench.calibration)
     cfb_return_spread: float = 1.0  # moving back toward the centre, the spread grows by this
                                     # x |d| / return time (returns come at varied rates)
     cfb_settle_lat_std: float = 0.75  # [m/s] extra spread just after a vehicle arrived in its

@@ -1,7 +1,7 @@
 """The CFB belief against the simulator's ground truth on CutIn-v0: how many of the cut-in
 drivers' drifts it flags before they commit, and how often it flags a lane keeper.
 
-    python -m epsilon_gym.planners.eudm.calibration --seeds 7000-7029 [--noise POS_STD,HDG_STD]
+    python -m epsilon_gym.bench.calibration --seeds 7000-7029 [--noise POS_STD,HDG_STD]
 
 prints both for the default ``EudmConfig`` and for the earlier lane-keeping model (spread
 0.175 m/s at the lane centre, no return or settling terms), and the 99th percentile of the lane
@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...traffic.state import KEEP, LEFT, RIGHT
-from . import cfb
-from .config import EudmConfig
-from .world import Tracker, perceive
+from ..planners.eudm import cfb
+from ..planners.eudm.config import EudmConfig
+from ..planners.eudm.world import Tracker, perceive
+from ..traffic.state import KEEP, LEFT, RIGHT
 
 SETTLED_AFTER = 5.0  # [s] in its lane (or never seen arriving): past a lane change's overshoot
 EARLIER_LANE_KEEPING = {"cfb_keep_lat_std": 0.175, "cfb_return_spread": 0.0, "cfb_settle_lat_std": 0.0}

@@ -1,4 +1,4 @@
-"""Plots and the results table for benchmarks/train_highway.py (reads ROOT/eval_*/summary.json,
+"""Plots and the results table for epsilon_gym/bench/train_highway.py (reads ROOT/eval_*/summary.json,
 the BC/DAgger sidecars and histories, PPO checkpoints and training episode logs)."""
 
 from __future__ import annotations

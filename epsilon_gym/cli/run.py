@@ -11,9 +11,9 @@ import numpy as np
 
 import epsilon_gym
 
-from .agents import available_agents, make_agent
-from .agents.base import planned_this_step, with_agent_config
-from .config_io import parse_json_config
+from ..agents import available_agents, make_agent
+from ..agents.base import planned_this_step, with_agent_config
+from .options import parse_json_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

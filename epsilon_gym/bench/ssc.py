@@ -12,9 +12,9 @@ import time
 
 import numpy as np
 
-from ...traffic.scene import Scene
-from ..decision import Decision
-from .planner import SscConfig, SscPlanner
+from ..planners.decision import Decision
+from ..planners.ssc.planner import SscConfig, SscPlanner
+from ..traffic.scene import Scene
 
 
 def _stats(values: list[float]) -> tuple[float, float]:
@@ -68,7 +68,7 @@ def bench_eudm_ssc(scenes: list[Scene], repeats: int = 3, eudm_config=None,
                    config: SscConfig | None = None) -> dict:
     """{"eudm+ssc": {"median_ms", "p95_ms", "eudm_median_ms", "ssc_median_ms", "failure_rate"}}:
     the full expert cycle (EUDM decision + SSC plan) per scene; needs ``planners.eudm``."""
-    from ..eudm import EudmPlanner
+    from ..planners.eudm import EudmPlanner
 
     total, eudm_t, ssc_t = [], [], []
     failed = 0
@@ -137,11 +137,11 @@ def record_pairs(env_id: str, episodes: int = 3, duration: float = 30.0, seed: i
 
 
 if __name__ == "__main__":
-    # python -m epsilon_gym.planners.ssc.bench [--env ID --episodes N | --random N]
+    # python -m epsilon_gym.bench.ssc [--env ID --episodes N | --random N]
     import argparse
     import json
 
-    from .testing import random_scenes
+    from ..testing import random_scenes
 
     ap = argparse.ArgumentParser(description="SSC latency on recorded or synthetic scenes")
     ap.add_argument("--env", action="append", help="record scenes from this env id (repeatable)")

@@ -11,7 +11,7 @@ one episode are replayed in order to one planner object. Each planner then runs
 
 Report: ``{"<planner>": {"<n> vehicles": {"median_ms", "p95_ms", "rollouts", "cpu_median_ms",
 "scenes"}}}`` for ``eudm``, ``eudm-nocfb``, ``mpdm``; ``ssc`` (from
-``epsilon_gym.planners.ssc.bench.bench_ssc`` on the recorded scenes and eudm's decisions) and
+``epsilon_gym.bench.ssc.bench_ssc`` on the recorded scenes and eudm's decisions) and
 ``eudm+ssc`` (eudm plus ``SscPlanner.plan`` per scene) when the SSC package provides them.
 """
 
@@ -78,15 +78,15 @@ def record_scenes(n_vehicles: int, count: int, seed: int, max_episodes: int = 10
 def make_planner(name: str):
     """A fresh planner object for a bench name."""
     if name == "eudm":
-        from .planners.eudm import EudmPlanner
+        from ..planners.eudm import EudmPlanner
 
         return EudmPlanner(use_cfb=True)
     if name == "eudm-nocfb":
-        from .planners.eudm import EudmPlanner
+        from ..planners.eudm import EudmPlanner
 
         return EudmPlanner(use_cfb=False)
     if name == "mpdm":
-        from .planners.mpdm import MpdmPlanner
+        from ..planners.mpdm import MpdmPlanner
 
         return MpdmPlanner()
     raise ValueError(f"unknown planner {name!r}; choose from {list(PLANNER_NAMES) + ['ssc', 'eudm+ssc']}")
@@ -144,9 +144,9 @@ def bench_planners(names: list[str], scenes: int = 30, seed: int = 0) -> dict:
         if eudm_pairs is None:
             _, eudm_pairs = time_planner("eudm", episodes)
         if "ssc" in names:
-            mod = _ssc_module("epsilon_gym.planners.ssc.bench")
+            mod = _ssc_module("epsilon_gym.bench.ssc")
             if mod is None or not hasattr(mod, "bench_ssc"):
-                print("note: epsilon_gym.planners.ssc.bench.bench_ssc is not available; skipping 'ssc'")
+                print("note: epsilon_gym.bench.ssc.bench_ssc is not available; skipping 'ssc'")
             else:
                 out = mod.bench_ssc(eudm_pairs).get("ssc", {})
                 nested = any(str(k).endswith("vehicles") for k in out)
@@ -162,7 +162,7 @@ def bench_planners(names: list[str], scenes: int = 30, seed: int = 0) -> dict:
 
 def _time_eudm_ssc(ssc_cls, episodes: list[list]) -> dict:
     """Latency of one full cycle: EUDM decision then SSC trajectory, per scene."""
-    from .planners.eudm import EudmPlanner
+    from ..planners.eudm import EudmPlanner
 
     wall, cpu, rollouts = [], [], []
     for scenes in episodes:

@@ -130,7 +130,7 @@ def main(args: argparse.Namespace) -> int:
         report = bench_env(args.vehicles, args.lanes, args.frequency, args.seconds, args.seed, args.rounds)
         _print_env(report)
     else:
-        from .planner_bench import bench_planners, print_planner_report
+        from .planner import bench_planners, print_planner_report
 
         report = bench_planners([p.strip() for p in args.planners.split(",") if p.strip()],
                                 scenes=args.scenes, seed=args.seed)

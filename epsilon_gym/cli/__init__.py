@@ -13,11 +13,11 @@ import importlib
 import sys
 
 COMMANDS = {
-    "run": ("epsilon_gym.run_episode", "run a short episode with a built-in agent; print a summary, write a GIF"),
-    "bench": ("epsilon_gym.bench", "measure env throughput and planner latency"),
-    "evaluate": ("epsilon_gym.eval.cli", "evaluate agents on seed suites; write a leaderboard"),
-    "collect": ("epsilon_gym.train.collect_cli", "collect expert demonstrations as a Minari dataset"),
-    "train": ("epsilon_gym.train.cli", "train bc, dagger, ppo, dqn or sac agents"),
+    "run": ("epsilon_gym.cli.run", "run a short episode with a built-in agent; print a summary, write a GIF"),
+    "bench": ("epsilon_gym.bench.env", "measure env throughput and planner latency"),
+    "evaluate": ("epsilon_gym.cli.evaluate", "evaluate agents on seed suites; write a leaderboard"),
+    "collect": ("epsilon_gym.cli.collect", "collect expert demonstrations as a Minari dataset"),
+    "train": ("epsilon_gym.cli.train", "train bc, dagger, ppo, dqn or sac agents"),
 }
 
 

@@ -6,9 +6,9 @@ Every stage calls the ``epsilon-gym`` CLI (the commands are printed and logged t
 ``ROOT/commands.log``), skips work that is already on disk and resumes interrupted work, and
 records its wall time in ``ROOT/timings.json``::
 
-    python benchmarks/train_highway.py --expert eudm --root runs/train_eudm
-    python benchmarks/train_highway.py --expert eudm --root runs/train_eudm --stages eval,plot
-    python benchmarks/train_highway.py --expert eudm+ssc --root runs/train_ssc \
+    python epsilon_gym/bench/train_highway.py --expert eudm --root runs/train_eudm
+    python epsilon_gym/bench/train_highway.py --expert eudm --root runs/train_eudm --stages eval,plot
+    python epsilon_gym/bench/train_highway.py --expert eudm+ssc --root runs/train_ssc \
         --env-config '{"action": {"type": "continuous"}}' --refs random,zero --tag continuous \
         --stages collect,bc,dagger,eval,plot
 """

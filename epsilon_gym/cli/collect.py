@@ -15,7 +15,7 @@ import argparse
 import json
 import sys
 
-from ..config_io import parse_json_config
+from .options import parse_json_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,8 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym collect``; 0 on success."""
-    from .collect import CollectSpec, collect
-    from .datasets import load_dataset
+    from ..train.collect import CollectSpec, collect
+    from ..train.datasets import load_dataset
 
     spec = CollectSpec(agent=args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed,
                        env_config=parse_json_config(args.config), chunk_size=args.chunk_size,

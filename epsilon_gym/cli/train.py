@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    from ..config_io import parse_json_config
+    from .options import parse_json_config
 
     over: dict = {}
     if args.timesteps is not None:
@@ -67,12 +67,12 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym train``; 0 on success."""
-    from .config import load_user_config, resolve
+    from ..train.config import load_user_config, resolve
 
     cfg = resolve(args.algo, args.env, load_user_config(args.config), _overrides(args))
     try:
         if args.algo == "bc":
-            from .bc import run_bc
+            from ..train.bc import run_bc
 
             if not args.dataset:
                 raise ValueError("train bc needs --dataset DIR (from `epsilon-gym collect`)")
@@ -81,7 +81,7 @@ def main(args: argparse.Namespace) -> int:
             metrics = _dagger(args, cfg)
             metrics = {k: v for k, v in metrics.items() if k != "history"}
         else:
-            from .rl import run_rl
+            from ..train.rl import run_rl
 
             metrics = run_rl(args.algo, args.env, cfg, args.out, seed=args.seed, resume=args.resume,
                              init_from=args.init_from, progress=not args.no_progress)
@@ -107,17 +107,17 @@ def _evaluate_hint(args: argparse.Namespace) -> str:
 
 
 def _dagger(args: argparse.Namespace, cfg: dict) -> dict:
-    from .common import write_yaml
-    from .dagger import run_dagger
+    from ..train.common import write_yaml
+    from ..train.dagger import run_dagger
 
     demos, summary = None, None
     if args.dataset:
-        from .bc import prepare_dataset
+        from ..train.bc import prepare_dataset
 
         demos, env_config, obs_space, act_space, summary = prepare_dataset(
             args.dataset, args.env, cfg.get("env_config"))
     else:
-        from .common import env_spaces
+        from ..train.common import env_spaces
 
         if int(cfg.get("initial_episodes", 0)) > 0:
             raise ValueError("dagger with initial_episodes > 0 needs --dataset DIR "

@@ -1,7 +1,7 @@
 """Driving quality of the behaviour planners: seeded episodes per (env, agent), 2 workers.
 
-    python benchmarks/eudm_quality.py                      # 50 episodes, seeds 1000-1049
-    python benchmarks/eudm_quality.py --episodes 10 --agents eudm,idm --envs CutIn-v0
+    python -m epsilon_gym.bench.quality                      # 50 episodes, seeds 1000-1049
+    python -m epsilon_gym.bench.quality --episodes 10 --agents eudm,idm --envs CutIn-v0
 
 Prints one row per (env, agent): collision rate (episodes that end in a collision), at-fault
 collision rate, mean speed [m/s] (over all policy steps), lane changes per km, the share of

@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..config_io import parse_json_config
+from .options import parse_json_config
 
 DEFAULT_OUT = "eval_results"
 
@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, list[int], dict]]:
     """(env_id, seeds, config) for each scenario chosen by --suite or --env/--seeds."""
-    from .suites import load_suite, parse_seeds
+    from ..eval.suites import load_suite, parse_seeds
 
     override = parse_json_config(args.config)
     if args.suite:
@@ -85,9 +85,9 @@ def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, list[int], 
 
 def _print_lists(imports: list[str]) -> None:
     from ..agents import available_agents
-    from .runner import import_plugins
-    from .suites import available_suites, load_suite
-    from .validate import available_envs
+    from ..eval.runner import import_plugins
+    from ..eval.suites import available_suites, load_suite
+    from ..eval.validate import available_envs
 
     import_plugins(imports)
     print("agents:", ", ".join(available_agents()))
@@ -100,8 +100,8 @@ def _print_lists(imports: list[str]) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym evaluate``; 0 on success."""
-    from .report import write_reports
-    from .runner import EpisodeError, evaluate
+    from ..eval.report import write_reports
+    from ..eval.runner import EpisodeError, evaluate
 
     if args.list:
         _print_lists(args.imports)
