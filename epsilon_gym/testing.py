@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .planners.decision import Decision
+from .planners.decision import AgentRollout, Decision, EgoRollout
 from .traffic.frenet import lane_heading, to_cartesian, to_frenet
 from .traffic.road import RoadGeometry, straight_highway
 from .traffic.scene import EgoState, Scene
@@ -112,16 +112,17 @@ def make_decision(scene: Scene, target_lane: int | None = None, accel: float | N
     heading = np.unwrap(np.arctan2(np.gradient(y, t_all), np.gradient(x, t_all)))
     heading = np.where(v > 0.1, heading, lane_heading(cur, s0 + ds))
     sl = slice(k0, None)
-    agents = {k: ag[k][sl] for k in ("x", "y", "heading", "speed")}
-    agents.update(ids=scene.ids.copy(), length=scene.length.copy(), width=scene.width.copy())
+    agents = AgentRollout(**{k: ag[k][sl] for k in ("x", "y", "heading", "speed")},
+                          ids=scene.ids.copy(), length=scene.length.copy(),
+                          width=scene.width.copy())
     lat = "LK" if tgt_id == ego.lane else ("LCL" if tgt_id < ego.lane else "LCR")
     acc = np.gradient(v, t_all)
     lon = "M" if accel is None or accel == 0 else ("A" if accel > 0 else "D")
     return Decision(sequence=[(lat, lon)] * 5, action=0, target_lane=tgt_id,
-                    ego_states={"t": scene.time + t_all[sl], "x": x[sl], "y": y[sl],
-                                "heading": heading[sl], "speed": v[sl], "accel": acc[sl],
-                                "lane": np.full(len(t_all[sl]), tgt_id)},
-                    agent_states=agents, dt=dt)
+                    ego=EgoRollout(t=scene.time + t_all[sl], x=x[sl], y=y[sl],
+                                   heading=heading[sl], speed=v[sl], accel=acc[sl],
+                                   lane=np.full(len(t_all[sl]), tgt_id)),
+                    agents=agents, dt=dt)
 
 
 def random_scenes(n: int, seed: int = 0, lanes: int = 4, vehicles: int = 15,

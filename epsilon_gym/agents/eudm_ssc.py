@@ -110,10 +110,9 @@ class EudmSscAgent:
         (a cut-in, a braking leader): the situation then changes faster than every 0.5 s."""
         if decision is None:
             return False
-        es = decision.ego_states
-        t = np.asarray(es["t"], float)
+        t = np.asarray(decision.ego.t, float)
         t = t - t[0]
-        a = np.asarray(es.get("accel", np.zeros_like(t)), float)
+        a = np.asarray(decision.ego.accel, float)
         return bool(np.any(a[t <= 1.0] < -self.urgent_decel))
 
     def _replan_reason(self, scene) -> str | None:

@@ -2,9 +2,48 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class EgoRollout:
+    """The ego's states along a decision's rollout, world frame, every ``Decision.dt``: ``t``
+    [s] (relative to the scene time, t[0] = 0 is the current state; fixtures may give absolute
+    scene times, see ``Decision.times_from``), ``x``, ``y`` [m], ``heading`` [rad], ``speed``
+    [m/s], ``accel`` [m/s^2], ``lane`` (nearest lane id), all (K,)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    lane: np.ndarray
+
+    def head(self, k: int) -> EgoRollout:
+        """The first ``k`` samples."""
+        return EgoRollout(*(np.asarray(getattr(self, f.name))[:k] for f in fields(self)))
+
+
+@dataclass(frozen=True)
+class AgentRollout:
+    """The other vehicles along the same rollout, world frame: ``x``, ``y`` [m], ``heading``
+    [rad], ``speed`` [m/s], each (K, M) at the ego rollout's times; ``ids``, ``length``,
+    ``width`` [m], each (M,)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    ids: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+
+    @property
+    def m(self) -> int:
+        return len(self.ids)
 
 
 @dataclass
@@ -15,11 +54,8 @@ class Decision:
     lateral in {"LK", "LCL", "LCR"}, longitudinal in {"A", "M", "D"};
     ``action``: its first semantic action as the env's ``semantic`` action index (0..8);
     ``target_lane``: lane id the first layer steers to (SSC's reference lane);
-    ``ego_states``: the chosen rollout's ego states every ``dt`` (0.2 s), a dict of arrays (K,)
-    with keys t (seconds relative to the scene time, t[0] = 0 is the current state), x, y,
-    heading, speed, accel, lane (world frame);
-    ``agent_states``: the same rollout's other vehicles, dict of arrays (K, M) with keys x, y,
-    heading, speed, plus ``length``, ``width``, ``ids`` of shape (M,);
+    ``ego``: the chosen rollout's ego states every ``dt`` [s] (0.2 s);
+    ``agents``: the same rollout's other vehicles;
     ``costs``: per evaluated sequence (name -> cost, inf if rejected); ``rejected``: name ->
     reason; ``scenarios``: list of dicts {"intentions": {vehicle id: "LK"|"LCL"|"LCR"},
     "probability": float}; ``timing_ms``: name -> milliseconds; ``rollouts``: closed-loop
@@ -29,8 +65,8 @@ class Decision:
     sequence: list[tuple[str, str]]
     action: int
     target_lane: int
-    ego_states: dict[str, np.ndarray]
-    agent_states: dict[str, np.ndarray]
+    ego: EgoRollout
+    agents: AgentRollout
     costs: dict[str, float] = field(default_factory=dict)
     rejected: dict[str, str] = field(default_factory=dict)
     scenarios: list[dict] = field(default_factory=list)
@@ -39,9 +75,9 @@ class Decision:
     dt: float = 0.2
 
     def times_from(self, now: float) -> np.ndarray:
-        """``ego_states["t"]`` as seconds from the scene time ``now`` [s]; accepts times that
+        """``ego.t`` as seconds from the scene time ``now`` [s]; accepts times that
         are relative already (t[0] = 0) or absolute scene times."""
-        return relative_times(np.asarray(self.ego_states["t"], float), now, self.dt)
+        return relative_times(np.asarray(self.ego.t, float), now, self.dt)
 
 
 def relative_times(t: np.ndarray, now: float, dt: float) -> np.ndarray:

@@ -28,8 +28,8 @@ from .eudm import cfb
 from .eudm.config import EudmConfig
 from .eudm.cost import evaluate
 from .eudm.dcp_tree import LAT_NAMES, layer_steps, sequence_pairs
-from .eudm.planner import OUTPUT_DT, lateral_for_target, resample
-from .eudm.rollout import EgoPlan, simulate
+from .eudm.planner import OUTPUT_DT, lateral_for_target
+from .eudm.rollout import EgoPlan, sample_branch, simulate
 from .eudm.world import (
     Tracker,
     intention_targets,
@@ -97,23 +97,13 @@ class MpdmPlanner:
         else:
             q = int(np.argmin(np.where(rejected, np.inf, costs.total)))
         names = [LAT_NAMES[a] for a in lats]
-        t_out = np.arange(0.0, ro.t[-1] + 1e-9, OUTPUT_DT)
-        ego, agents = {"t": t_out}, {}
-        for name in ("x", "y", "heading", "speed", "accel"):
-            a = getattr(ro, name)[:, q, :]
-            r = resample(ro.t, np.unwrap(a, axis=0) if name == "heading" else a, t_out)
-            ego[name] = r[:, 0]
-            if name != "accel":
-                agents[name] = r[:, 1:]
-        idx = np.clip(np.searchsorted(ro.t, t_out + 1e-9) - 1, 0, len(ro.t) - 1)
-        ego["lane"] = ro.ego_lane[idx, q]
-        agents.update(length=ro.length[1:].copy(), width=ro.width[1:].copy(), ids=scene.ids[key].copy())
+        ego, agents = sample_branch(ro, q, scene.ids[key], OUTPUT_DT)
         tgt = int(target[q, 0])
         lateral = lateral_for_target(tgt, e.lane, road)
         key_ids = scene.ids[key].tolist()
         d = Decision(
             sequence=sequence_pairs(lat[q], ACCELERATE), action=action_index(lateral, ACCELERATE),
-            target_lane=tgt, ego_states=ego, agent_states=agents,
+            target_lane=tgt, ego=ego, agents=agents,
             costs={n: float(np.inf if rejected[i] else costs.total[i]) for i, n in enumerate(names)},
             rejected={n: f"collision with vehicle {key_ids[costs.collision_with[i] - 1]} at "
                          f"t={t_col[i]:.1f} s" for i, n in enumerate(names) if rejected[i]},

@@ -78,15 +78,15 @@ def test_decision_contract():
     scene = make_scene([dict(lane=1, ds=40.0, speed=24.0), dict(lane=0, ds=-20.0, speed=26.0),
                         dict(lane=2, ds=10.0, speed=23.0)], ego_lane=1, time=0.5)
     d = EudmPlanner().plan(scene)
-    es, ag = d.ego_states, d.agent_states
-    assert np.allclose(np.diff(es["t"]), 0.2) and es["t"][0] == 0.0 and es["t"][-1] >= 4.0
+    es, ag = d.ego, d.agents
+    assert np.allclose(np.diff(es.t), 0.2) and es.t[0] == 0.0 and es.t[-1] >= 4.0
     for k in ("x", "y", "heading", "speed", "accel", "lane"):
-        assert es[k].shape == es["t"].shape
-    m = len(ag["ids"])
+        assert getattr(es, k).shape == es.t.shape
+    m = ag.m
     for k in ("x", "y", "heading", "speed"):
-        assert ag[k].shape == (len(es["t"]), m)
-    assert ag["length"].shape == ag["width"].shape == (m,)
-    assert es["x"][0] == scene.ego.x
+        assert getattr(ag, k).shape == (len(es.t), m)
+    assert ag.length.shape == ag.width.shape == (m,)
+    assert es.x[0] == scene.ego.x
     assert len(d.sequence) == 5 and d.sequence[0][0] == "LK"  # ongoing lane keeping
     assert 0 <= d.action < 9 and d.rollouts == 27 * len(d.scenarios)
     assert abs(sum(s["probability"] for s in d.scenarios) - 1) < 1e-9
@@ -122,4 +122,4 @@ def test_deterministic_and_reset():
     assert da.action == db.action and da.costs == db.costs
     cfg = EudmConfig(max_key_vehicles=1)
     d = EudmPlanner(cfg).plan(scene)
-    assert len(d.agent_states["ids"]) == 1
+    assert d.agents.m == 1

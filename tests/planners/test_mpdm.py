@@ -13,7 +13,7 @@ def test_policies_per_lane():
     assert set(d.costs) == {"LK", "LCL", "LCR"} and d.rollouts == 3
     d = MpdmPlanner().plan(make_scene([], ego_lane=0, lanes=3))
     assert set(d.costs) == {"LK", "LCR"}
-    assert d.ego_states["t"][-1] >= 4.0 - 1e-9 and len(d.sequence) == 4
+    assert d.ego.t[-1] >= 4.0 - 1e-9 and len(d.sequence) == 4
     assert split_action(d.action) == (KEEP, ACCELERATE)  # free road: keep, drive on
 
 

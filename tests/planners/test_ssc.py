@@ -56,17 +56,17 @@ def test_cubes_keep_the_whole_footprint_clear(plans):
     overlaps an agent box at any time of the cube."""
     for scene, dec, res in plans:
         ref = scene.road.lanes[dec.target_lane]
-        ag = dec.agent_states
-        t_ag = np.concatenate([[0.0], np.asarray(dec.ego_states["t"]) - scene.time])
+        ag = dec.agents
+        t_ag = np.concatenate([[0.0], np.asarray(dec.ego.t) - scene.time])
         for c in res.cubes:
             t = np.linspace(c.t_lo, c.t_hi, 9)
             ss, dd = np.meshgrid(np.linspace(c.s_lo, c.s_hi, 7), np.linspace(c.d_lo, c.d_hi, 7))
             ex, ey, eh = to_cartesian(ref, ss.ravel(), dd.ravel())
-            xs = _interp_rows(t_ag, np.vstack([scene.x, ag["x"]]), t)
-            ys = _interp_rows(t_ag, np.vstack([scene.y, ag["y"]]), t)
-            hs = _interp_rows(t_ag, np.vstack([scene.heading, ag["heading"]]), t)
+            xs = _interp_rows(t_ag, np.vstack([scene.x, ag.x]), t)
+            ys = _interp_rows(t_ag, np.vstack([scene.y, ag.y]), t)
+            hs = _interp_rows(t_ag, np.vstack([scene.heading, ag.heading]), t)
             hit = boxes_overlap(ex[None, :, None], ey[None, :, None], eh[None, :, None], 5.0, 2.0,
-                                xs[:, None], ys[:, None], hs[:, None], ag["length"], ag["width"])
+                                xs[:, None], ys[:, None], hs[:, None], ag.length, ag.width)
             assert not hit.any()
 
 
@@ -132,12 +132,12 @@ def test_bad_input_and_qp_failure_are_typed():
     scene, dec = _plans()[0]
     bad = dataclasses.replace(dec, target_lane=7)
     assert SscPlanner().plan(scene, bad).failure is SscFailure.BAD_INPUT
-    es = dict(dec.ego_states)
-    es["x"] = es["x"].copy()
-    es["x"][3] = np.nan
-    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=es)).failure is SscFailure.BAD_INPUT
-    short = {k: v[:1] for k, v in dec.ego_states.items()}
-    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego_states=short)).failure is SscFailure.BAD_INPUT
+    x = dec.ego.x.copy()
+    x[3] = np.nan
+    es = dataclasses.replace(dec.ego, x=x)
+    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego=es)).failure is SscFailure.BAD_INPUT
+    short = dec.ego.head(1)
+    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego=short)).failure is SscFailure.BAD_INPUT
     # brake_step off: the start acceleration (0) then differs from the seed's braking, so the
     # nominal curve is not already feasible and one iteration cannot meet the tolerances
     starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9), emergency_qp=None,

@@ -1,5 +1,7 @@
 """Trajectory tracker on the project's kinematic bicycle, and the fallback trajectories."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -110,11 +112,10 @@ def test_stale_previous_plan_is_dropped_when_the_decision_brakes():
     # a leader that the decision's rollout has braking hard makes even the comfort stop unsafe
     lead = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 118.0, 20.0)])
     dec = make_decision(lead, accel=-5.0)
-    ag = dict(dec.agent_states)
-    t = np.asarray(dec.ego_states["t"]) - lead.time
+    t = np.asarray(dec.ego.t) - lead.time
     v = np.maximum(20.0 - 8.0 * t, 0.0)
-    ag["x"] = lead.x[0] + np.cumsum(np.r_[v[0] * t[0], 0.5 * (v[1:] + v[:-1]) * np.diff(t)])[:, None]
-    dec.agent_states = ag
+    x = lead.x[0] + np.cumsum(np.r_[v[0] * t[0], 0.5 * (v[1:] + v[:-1]) * np.diff(t)])[:, None]
+    dec.agents = dataclasses.replace(dec.agents, x=x)
     assert fallback_trajectory(lead, None, lead.time)[1] == "comfort_stop"
     assert fallback_trajectory(lead, None, lead.time, decision=dec)[1] == "max_brake"
 
@@ -152,7 +153,7 @@ def test_decision_rollout_when_braking_cannot_avoid_the_collision():
     swerve = make_decision(scene, target_lane=0, accel=0.0, lc_duration=1.5, include_t0=True)
     traj, kind = fallback_trajectory(scene, None, scene.time, decision=swerve)
     assert kind == "decision" and traj.meta["ref_lane"] == 0
-    np.testing.assert_allclose(traj.x, swerve.ego_states["x"])
+    np.testing.assert_allclose(traj.x, swerve.ego.x)
     assert traj.t[0] == 0.0 and np.all(np.isfinite(traj.curvature))
     stay = make_decision(scene, accel=0.0)
     assert fallback_trajectory(scene, None, scene.time, decision=stay)[1] == "max_brake"

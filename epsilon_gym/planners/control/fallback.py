@@ -65,15 +65,15 @@ def predictions(scene: Scene, rel: np.ndarray, decision: Decision | None = None)
         out.append((scene.x + scene.speed * np.cos(h) * rel[:, None],
                     scene.y + scene.speed * np.sin(h) * rel[:, None],
                     np.broadcast_to(h, (len(rel), scene.n)), scene.length, scene.width))
-    ag = decision.agent_states if decision is not None else None
-    if ag and len(np.asarray(ag.get("ids", ()))):
+    ag = decision.agents if decision is not None else None
+    if ag is not None and ag.m:
         t = decision.times_from(scene.time)
-        m = len(np.asarray(ag["ids"]))
-        xs = np.asarray(ag["x"], float).reshape(len(t), m)
-        ys = np.asarray(ag["y"], float).reshape(len(t), m)
-        hs = np.unwrap(np.asarray(ag["heading"], float).reshape(len(t), m), axis=0)
-        length = np.broadcast_to(np.asarray(ag.get("length", 5.0), float), (m,))
-        width = np.broadcast_to(np.asarray(ag.get("width", 2.0), float), (m,))
+        m = ag.m
+        xs = np.asarray(ag.x, float).reshape(len(t), m)
+        ys = np.asarray(ag.y, float).reshape(len(t), m)
+        hs = np.unwrap(np.asarray(ag.heading, float).reshape(len(t), m), axis=0)
+        length = np.broadcast_to(np.asarray(ag.length, float), (m,))
+        width = np.broadcast_to(np.asarray(ag.width, float), (m,))
         out.append((_interp_cols(t, xs, rel), _interp_cols(t, ys, rel), _interp_cols(t, hs, rel),
                     length, width))
     return out
@@ -131,7 +131,7 @@ def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision
     t = decision.times_from(now)
     rel = np.arange(0.0, horizon + 1e-9, 0.1)
     v_prev = np.interp(np.minimum(tau + rel, prev.t[-1]), prev.t, prev.speed)
-    v_dec = np.interp(rel, t, np.asarray(decision.ego_states["speed"], float))
+    v_dec = np.interp(rel, t, np.asarray(decision.ego.speed, float))
     return bool(np.any(v_prev > v_dec + tol))
 
 
@@ -139,14 +139,14 @@ def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
     """The decision's ego rollout (at least two samples) as a trajectory (world frame, t from
     the scene time; curvature from the heading change per arc length). Unlike the stops it is
     checked against every vehicle when reused as the previous trajectory."""
-    es = decision.ego_states
-    x, y = np.asarray(es["x"], float), np.asarray(es["y"], float)
-    heading = np.unwrap(np.asarray(es["heading"], float))
-    speed = np.asarray(es["speed"], float)
+    es = decision.ego
+    x, y = np.asarray(es.x, float), np.asarray(es.y, float)
+    heading = np.unwrap(np.asarray(es.heading, float))
+    speed = np.asarray(es.speed, float)
     ds = np.maximum(np.gradient(np.r_[0.0, np.cumsum(np.hypot(np.diff(x), np.diff(y)))]), 1e-3)
     curvature = np.where(speed > 0.5, np.gradient(heading) / ds, 0.0)
     return Trajectory(t=decision.times_from(scene.time), x=x, y=y, heading=heading, speed=speed,
-                      accel=np.asarray(es["accel"], float), curvature=curvature,
+                      accel=np.asarray(es.accel, float), curvature=curvature,
                       meta={"planner": "eudm_rollout", "kind": "decision", "t0": scene.time,
                             "ref_lane": int(decision.target_lane)})
 
@@ -177,7 +177,7 @@ def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                              dt=cfg.check_dt, decision=decision):
         return stop, "comfort_stop"
     brake = stop_trajectory(scene, cfg.max_decel, cfg.sample_dt, "max_brake")
-    if decision is not None and len(decision.ego_states.get("t", ())) >= 2:
+    if decision is not None and len(decision.ego.t) >= 2:
         horizon = min(cfg.check_horizon, float(brake.t[-1]))
         if collides(scene, brake, 0.0, horizon, cfg.margin, ahead_only=True, dt=cfg.check_dt,
                     decision=decision):

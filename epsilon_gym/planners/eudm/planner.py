@@ -49,7 +49,7 @@ from .dcp_tree import (
     sequence_name,
     sequence_pairs,
 )
-from .rollout import EgoPlan, Rollout, plan_lanes, simulate
+from .rollout import EgoPlan, Rollout, plan_lanes, sample_branch, simulate
 from .world import (
     Tracker,
     intention_targets,
@@ -291,23 +291,7 @@ class EudmPlanner:
         lat_row, lon = ev.plan.lat[q], int(ev.plan.lon[q])
         target = int(ev.plan.target[q, 0])
         lateral = lateral_for_target(target, scene.ego.lane, road)
-        ro = ev.rollout
-        b = q  # scenario 0 (the most likely)
-        t_out = np.arange(0.0, ro.t[-1] + 1e-9, OUTPUT_DT)
-        ego = {"t": t_out}
-        agents = {}
-        for name in ("x", "y", "heading", "speed", "accel"):
-            a = getattr(ro, name)[:, b, :]
-            a = np.unwrap(a, axis=0) if name == "heading" else a
-            r = resample(ro.t, a, t_out)
-            ego[name] = r[:, 0]
-            if name != "accel":
-                agents[name] = r[:, 1:]
-        idx = np.clip(np.searchsorted(ro.t, t_out + 1e-9) - 1, 0, len(ro.t) - 1)
-        ego["lane"] = ro.ego_lane[idx, b]
-        agents["length"] = ro.length[1:].copy()
-        agents["width"] = ro.width[1:].copy()
-        agents["ids"] = scene.ids[key].copy()
+        ego, agents = sample_branch(ev.rollout, q, scene.ids[key], OUTPUT_DT)  # scenario 0
         costs, rejected = {}, {}
         for e in evals:
             for i, name in enumerate(e.names):
@@ -320,7 +304,7 @@ class EudmPlanner:
         scen = [{"intentions": {int(v): LAT_NAMES[int(a)] for v, a in zip(key_ids, intents[s])},
                  "probability": float(prob[s])} for s in range(len(prob))]
         return Decision(sequence=sequence_pairs(lat_row, lon), action=action_index(lateral, lon),
-                        target_lane=target, ego_states=ego, agent_states=agents, costs=costs,
+                        target_lane=target, ego=ego, agents=agents, costs=costs,
                         rejected=rejected, scenarios=scen, rollouts=rollouts, dt=OUTPUT_DT)
 
     def _remember(self, scene: Scene, ev: Evaluation, q: int, durations, decision: Decision) -> None:
@@ -334,11 +318,4 @@ class EudmPlanner:
             self.lc_target = -1
 
 
-def resample(t: np.ndarray, a: np.ndarray, t_out: np.ndarray) -> np.ndarray:
-    """Linear interpolation of the rows of ``a`` (len(t), ...) at the times ``t_out``."""
-    k = np.clip(np.searchsorted(t, t_out, side="right") - 1, 0, len(t) - 2)
-    w = ((t_out - t[k]) / np.maximum(t[k + 1] - t[k], 1e-12)).reshape((-1,) + (1,) * (a.ndim - 1))
-    return a[k] * (1.0 - w) + a[k + 1] * w
-
-
-__all__ = ["EudmPlanner", "lateral_for_target", "resample"]
+__all__ = ["EudmPlanner", "lateral_for_target"]

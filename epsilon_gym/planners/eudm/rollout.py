@@ -24,6 +24,7 @@ from ...traffic.neighbours import lane_frame
 from ...traffic.road import RoadGeometry
 from ...traffic.sim import step
 from ...traffic.state import KEEP, Traffic
+from ..decision import AgentRollout, EgoRollout
 
 
 @dataclass
@@ -198,3 +199,26 @@ def simulate(road: RoadGeometry, world: Traffic, plan: EgoPlan, agent_targets: n
                    lead_gap=lead_gap[li, row[lead_layer]], lead_speed=lead_speed[li, row[lead_layer]],
                    layer=np.asarray(step_layer), length=np.asarray(world.length),
                    width=np.asarray(world.width), n_seq=q, **out)
+
+
+def resample(t: np.ndarray, a: np.ndarray, t_out: np.ndarray) -> np.ndarray:
+    """Linear interpolation of the rows of ``a`` (len(t), ...) at the times ``t_out``."""
+    k = np.clip(np.searchsorted(t, t_out, side="right") - 1, 0, len(t) - 2)
+    w = ((t_out - t[k]) / np.maximum(t[k + 1] - t[k], 1e-12)).reshape((-1,) + (1,) * (a.ndim - 1))
+    return a[k] * (1.0 - w) + a[k + 1] * w
+
+
+def sample_branch(ro: Rollout, b: int, ids: np.ndarray, dt: float) -> tuple[EgoRollout, AgentRollout]:
+    """Branch ``b`` of ``ro`` (vehicle 0 = the ego, the others tracked as ``ids``) resampled
+    every ``dt`` [s] from the plan start: the ego's and the agents' states of a ``Decision``."""
+    t_out = np.arange(0.0, ro.t[-1] + 1e-9, dt)
+    r = {name: resample(ro.t, np.unwrap(a, axis=0) if name == "heading" else a, t_out)
+         for name in ("x", "y", "heading", "speed", "accel")
+         for a in (getattr(ro, name)[:, b, :],)}
+    idx = np.clip(np.searchsorted(ro.t, t_out + 1e-9) - 1, 0, len(ro.t) - 1)
+    ego = EgoRollout(t=t_out, x=r["x"][:, 0], y=r["y"][:, 0], heading=r["heading"][:, 0],
+                     speed=r["speed"][:, 0], accel=r["accel"][:, 0], lane=ro.ego_lane[idx, b])
+    agents = AgentRollout(x=r["x"][:, 1:], y=r["y"][:, 1:], heading=r["heading"][:, 1:],
+                          speed=r["speed"][:, 1:], ids=np.asarray(ids).copy(),
+                          length=ro.length[1:].copy(), width=ro.width[1:].copy())
+    return ego, agents

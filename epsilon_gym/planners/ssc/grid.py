@@ -30,6 +30,7 @@ from scipy.ndimage import maximum_filter1d
 from ...traffic.frenet import lane_heading, to_cartesian, to_frenet
 from ...traffic.road import Lane, RoadGeometry
 from ...traffic.scene import Scene
+from ..decision import AgentRollout
 
 
 @dataclass(frozen=True)
@@ -161,19 +162,19 @@ def _interp_rows(t_src: np.ndarray, v: np.ndarray, t_dst: np.ndarray) -> np.ndar
     return v[k] * (1.0 - w) + v[k + 1] * w
 
 
-def agent_states_at(scene: Scene, agents: dict, t_agents: np.ndarray, t: np.ndarray,
+def agent_states_at(scene: Scene, agents: AgentRollout, t_agents: np.ndarray, t: np.ndarray,
                     ref: Lane | None = None, lateral_time: float = 1.0) -> dict:
     """Every perceived vehicle's (x, y, heading) at relative times t (J,): the behaviour planner's
     rollout for the vehicles it simulated (``agents``, sampled at ``t_agents``; the perceived
     state fills t = 0); for the others constant speed along their heading for ``lateral_time``
     [s], then parallel to lane ``ref``. Arrays (J, M'), plus length and width (M',)."""
-    ids_dec = np.asarray(agents.get("ids", np.zeros(0)), dtype=np.int64)
+    ids_dec = np.asarray(agents.ids, dtype=np.int64)
     out = {k: [] for k in ("x", "y", "heading")}
     lengths, widths = [], []
     if len(ids_dec) and len(t_agents):
-        xs = np.asarray(agents["x"], dtype=float).reshape(len(t_agents), -1)
-        ys = np.asarray(agents["y"], dtype=float).reshape(len(t_agents), -1)
-        hs = np.unwrap(np.asarray(agents["heading"], dtype=float).reshape(len(t_agents), -1), axis=0)
+        xs = np.asarray(agents.x, dtype=float).reshape(len(t_agents), -1)
+        ys = np.asarray(agents.y, dtype=float).reshape(len(t_agents), -1)
+        hs = np.unwrap(np.asarray(agents.heading, dtype=float).reshape(len(t_agents), -1), axis=0)
         ts = np.asarray(t_agents, dtype=float)
         if ts[0] > 1e-6:  # prepend the perceived state at t = 0
             x0, y0, h0 = xs[0].copy(), ys[0].copy(), hs[0].copy()
@@ -185,8 +186,8 @@ def agent_states_at(scene: Scene, agents: dict, t_agents: np.ndarray, t: np.ndar
         out["x"].append(_interp_rows(ts, xs, t))
         out["y"].append(_interp_rows(ts, ys, t))
         out["heading"].append(_interp_rows(ts, hs, t))
-        lengths.append(np.broadcast_to(np.asarray(agents.get("length", 5.0), float), ids_dec.shape))
-        widths.append(np.broadcast_to(np.asarray(agents.get("width", 2.0), float), ids_dec.shape))
+        lengths.append(np.broadcast_to(np.asarray(agents.length, float), ids_dec.shape))
+        widths.append(np.broadcast_to(np.asarray(agents.width, float), ids_dec.shape))
     rest = ~np.isin(scene.ids, ids_dec)
     if np.any(rest):
         # constant speed: along the heading for ``lateral_time``, then parallel to the lane
@@ -235,13 +236,13 @@ def _rasterise(lo: np.ndarray, hi: np.ndarray, origin: float, res: float, n: int
     return (lo[..., None] < edges + res) & (hi[..., None] > edges)
 
 
-def build_grid(scene: Scene, agents: dict, t_agents: np.ndarray, ref_id: int, s_ego: float,
+def build_grid(scene: Scene, agents: AgentRollout, t_agents: np.ndarray, ref_id: int, s_ego: float,
                s_far: float, n_layers: int, cfg: GridConfig = GridConfig(),
                d_ego: float = 0.0, ignore_followers: bool = False, ignore_behind: bool = False,
                d_seeds: tuple[float, float] | None = None) -> SdtGrid:
     """Render the s-d-t grid for ``n_layers`` layers of ``cfg.t_res`` from the scene time.
 
-    ``agents``/``t_agents``: the behaviour planner's agent rollout (``Decision.agent_states``)
+    ``agents``/``t_agents``: the behaviour planner's agent rollout (``Decision.agents``)
     and its relative sample times [s]; ``s_ego`` [m] the ego's s on lane ``ref_id``;
     ``s_far`` [m] the farthest s the seeds reach (sets the grid's s extent); ``d_ego`` [m] the
     ego's d (to tell its followers); ``ignore_followers`` leaves them out altogether;

@@ -188,7 +188,7 @@ class SscPlanner:
 
         t0 = time.perf_counter()
         timing["prepare"] = 1e3 * (t0 - t_start)
-        grid = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
+        grid = build_grid(scene, decision.agents, t_agents, ref_id, start[0],
                           float(np.max(seeds[:, 0])), n_layers, grid_cfg, d_ego=start[3],
                           d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
         t1 = time.perf_counter()
@@ -209,7 +209,7 @@ class SscPlanner:
                 tries.append((cfg.tight_grid, "bare footprint, no margins"))
             first_failure, cor = cor.failure, None
             for gcfg, what in tries:
-                grid2 = build_grid(scene, decision.agent_states, t_agents, ref_id, start[0],
+                grid2 = build_grid(scene, decision.agents, t_agents, ref_id, start[0],
                                    float(np.max(seeds[:, 0])), n_layers, gcfg, d_ego=start[3],
                                    ignore_followers=True, ignore_behind=keep,
                                    d_seeds=(float(seeds[:, 1].min()), float(seeds[:, 1].max())))
@@ -286,26 +286,26 @@ class SscPlanner:
         if not 0 <= ref_id < len(road):
             return f"target lane {ref_id} not in the road ({len(road)} lanes)"
         ref = road.lanes[ref_id]
-        es = decision.ego_states
-        t = np.asarray(es["t"], dtype=float).reshape(-1)
-        x = np.asarray(es["x"], dtype=float).reshape(-1)
-        y = np.asarray(es["y"], dtype=float).reshape(-1)
-        v = np.asarray(es.get("speed", np.zeros_like(t)), dtype=float).reshape(-1)
-        h = np.asarray(es.get("heading", np.zeros_like(t)), dtype=float).reshape(-1)
+        es = decision.ego
+        t = np.asarray(es.t, dtype=float).reshape(-1)
+        x = np.asarray(es.x, dtype=float).reshape(-1)
+        y = np.asarray(es.y, dtype=float).reshape(-1)
+        v = np.asarray(es.speed, dtype=float).reshape(-1)
+        h = np.asarray(es.heading, dtype=float).reshape(-1)
         if not (len(t) == len(x) == len(y) == len(v) == len(h)) or len(t) < 2:
-            return "ego_states need >= 2 samples of equal-length t, x, y, speed, heading"
+            return "decision.ego needs >= 2 samples of equal-length t, x, y, speed, heading"
         if not np.all(np.isfinite(np.concatenate([t, x, y, v, h]))):
-            return "ego_states contain non-finite values"
-        ag = decision.agent_states or {}
-        m = len(np.asarray(ag.get("ids", ()))) if ag else 0
+            return "decision.ego contains non-finite values"
+        ag = decision.agents
+        m = ag.m
         for key in ("x", "y", "heading") if m else ():
-            arr = np.asarray(ag.get(key, np.zeros(0)), dtype=float)
+            arr = np.asarray(getattr(ag, key), dtype=float)
             if arr.shape != (len(t), m) or not np.all(np.isfinite(arr)):
-                return f"agent_states[{key!r}] must be finite with shape ({len(t)}, {m})"
+                return f"decision.agents.{key} must be finite with shape ({len(t)}, {m})"
         dt = cfg.grid.t_res
         t_rel = relative_times(t, scene.time, decision.dt)
         if np.any(np.diff(t_rel) <= 0):
-            return "ego_states times are not increasing"
+            return "decision.ego times are not increasing"
         keep = t_rel > 1e-6
         n_seed = int(np.floor(min(t_rel[-1], cfg.max_horizon) / dt + 1e-6))
         if n_seed < 2 or keep.sum() < 1:
@@ -320,7 +320,7 @@ class SscPlanner:
         # The continuous actuator applies a new acceleration at once: when the behaviour planner
         # brakes harder than the ego does now (a cut-in, a braking leader), start from its
         # braking instead of ramping down to it under the jerk cost.
-        a_dec = np.asarray(es.get("accel", ()), dtype=float).reshape(-1)
+        a_dec = np.asarray(es.accel, dtype=float).reshape(-1)
         if len(a_dec) > 1 and np.isfinite(a_dec[1]) and ego.speed > 0.1 \
                 and a_dec[1] < a_eff - cfg.brake_step:
             a_eff = max(float(a_dec[1]), cfg.qp.a_min)
@@ -400,10 +400,10 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     smoothstep); agents unchanged. None when the rollout has no usable samples."""
 
     lane = scene.road.lanes[scene.ego.lane]
-    es = decision.ego_states
+    es = decision.ego
     try:
-        t = relative_times(np.asarray(es["t"], float), scene.time, decision.dt)
-        s, _ = to_frenet(lane, np.asarray(es["x"], float), np.asarray(es["y"], float))
+        t = relative_times(np.asarray(es.t, float), scene.time, decision.dt)
+        s, _ = to_frenet(lane, np.asarray(es.x, float), np.asarray(es.y, float))
     except (KeyError, ValueError, TypeError):
         return None
     if len(t) < 2 or not np.all(np.isfinite(s)):
@@ -412,10 +412,9 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     u = np.clip(t / settle, 0.0, 1.0)
     d = d0 * (1.0 - u**3 * (10 - 15 * u + 6 * u * u))
     x, y, h = to_cartesian(lane, s, d)
-    new = dict(es)
-    new.update(x=x, y=y, heading=h, lane=np.full(len(t), scene.ego.lane))
+    new = dataclasses.replace(es, x=x, y=y, heading=h, lane=np.full(len(t), scene.ego.lane))
     seq = [("LK", lon) for _, lon in decision.sequence] if decision.sequence else []
-    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego_states=new, sequence=seq)
+    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego=new, sequence=seq)
 
 
 def braking_decision(scene: Scene, decision: Decision, decel: float,
@@ -438,11 +437,11 @@ def braking_decision(scene: Scene, decision: Decision, decel: float,
     s = s0 + v0 * tm - 0.5 * decel * tm * tm
     u = np.clip(t / float(np.clip(0.8 * v0 / decel, 0.6, 2.0)), 0.0, 1.0)
     x, y, h = to_cartesian(lane, s, d0 + shift * u**3 * (10 - 15 * u + 6 * u * u))
-    new = dict(decision.ego_states)
-    new.update(x=x, y=y, heading=h, speed=v0 - decel * tm, accel=np.where(t < v0 / decel, -decel, 0.0),
-               lane=np.full(len(t), scene.ego.lane))
+    new = dataclasses.replace(decision.ego, x=x, y=y, heading=h, speed=v0 - decel * tm,
+                              accel=np.where(t < v0 / decel, -decel, 0.0),
+                              lane=np.full(len(t), scene.ego.lane))
     seq = [("LK", "D")] * len(decision.sequence)
-    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego_states=new, sequence=seq)
+    return dataclasses.replace(decision, target_lane=scene.ego.lane, ego=new, sequence=seq)
 
 
 def _speed_limits(grid: SdtGrid, scene: Scene, seeds: np.ndarray) -> np.ndarray:
