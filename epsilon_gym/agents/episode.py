@@ -24,7 +24,7 @@ MAX_STEPS = 100_000  # safety cap on the policy steps of one episode
 class Step:
     """One policy step: ``action`` given after ``index`` earlier steps, and what the env returned.
     ``act_s`` [s]: wall time of ``agent.act``; ``planned``: whether that call ran the planner
-    (see ``planned_this_step``)."""
+    (see ``planned_this_step``); ``step_s`` [s]: wall time of ``env.step``."""
 
     index: int
     action: Any
@@ -35,6 +35,7 @@ class Step:
     info: dict
     act_s: float
     planned: bool
+    step_s: float = 0.0
 
 
 @dataclass
@@ -93,14 +94,17 @@ def run_episode(env, agent: Agent, seed: int | None, *,
     ep = Episode(seed=seed, info=info)
     while not (ep.terminated or ep.truncated):
         if ep.steps >= max_steps:
-            raise RuntimeError(f"episode with seed {seed} exceeded {max_steps} steps without ending")
+            raise RuntimeError(f"episode with seed {seed} exceeded {max_steps} steps "
+                               "without ending")
         t0 = time.perf_counter()
         action = agent.act(obs, info)
         act_s = time.perf_counter() - t0
         planned = planned_this_step(agent)
+        t1 = time.perf_counter()
         obs, reward, terminated, truncated, info = env.step(action)
+        step_s = time.perf_counter() - t1
         step = Step(ep.steps, action, obs, float(reward), bool(terminated), bool(truncated), info,
-                    act_s, planned)
+                    act_s, planned, step_s)
         ep.steps += 1
         ep.episode_return += step.reward
         ep.terminated, ep.truncated, ep.info = step.terminated, step.truncated, info

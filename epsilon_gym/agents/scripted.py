@@ -1,8 +1,10 @@
-"""Scripted baselines: ``random`` and ``idm`` (IDM + MOBIL ego in the semantic action space)."""
+"""Scripted baselines: ``random``, ``idm`` (IDM + MOBIL ego in the semantic action space) and the
+constant policies ``keep-accelerate`` (semantic action 0) and ``zero`` (zero continuous action)."""
 
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 
 from ..traffic.ego_control import ACCELERATE, action_index
 from ..traffic.from_scene import traffic_from_scene
@@ -26,10 +28,48 @@ class RandomAgent:
 
 
 def require_semantic(env: gym.Env, agent: str) -> None:
+    """``ValueError`` unless ``env`` uses the semantic action space."""
     kind = env.unwrapped.config["action"]["type"]
     if kind != "semantic":
-        raise ValueError(f"agent {agent!r} acts in the 'semantic' action space; this env uses {kind!r}. "
-                         "Make the env with config={'action': {'type': 'semantic'}}")
+        raise ValueError(f"agent {agent!r} acts in the 'semantic' action space; this env uses "
+                         f"{kind!r}. Make the env with config={{'action': {{'type': 'semantic'}}}}")
+
+
+class ConstantSemanticAgent:
+    """Always the same semantic action (``traffic.ego_control.action_index(lateral, lon)``)."""
+
+    def __init__(self, action: int = 0, name: str = "keep-accelerate") -> None:
+        self.action, self.name = int(action), name
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        require_semantic(env, self.name)
+
+    def act(self, observation, info: dict) -> int:
+        return self.action
+
+
+def keep_accelerate() -> ConstantSemanticAgent:
+    """``keep-accelerate``: keep lane, accelerate (semantic action 0: the ego controller's IDM
+    car following toward the desired speed); the constant policy learners tend to collapse to."""
+    return ConstantSemanticAgent(action_index(KEEP, ACCELERATE), "keep-accelerate")
+
+
+class ZeroAgent:
+    """``zero``: the zero action of a ``continuous`` env (no acceleration, no steering)."""
+
+    def __init__(self) -> None:
+        self.space: gym.Space | None = None
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        kind = env.unwrapped.config["action"]["type"]
+        if kind != "continuous":
+            raise ValueError(f"agent 'zero' acts in the 'continuous' action space; this env uses "
+                             f"{kind!r}. Make the env with config={{'action': {{'type': "
+                             "'continuous'}}}}")
+        self.space = env.action_space
+
+    def act(self, observation, info: dict) -> np.ndarray:
+        return np.zeros(self.space.shape, dtype=self.space.dtype)
 
 
 class IdmAgent:
@@ -62,7 +102,7 @@ class IdmAgent:
         tr.lc_timer[0] = 0.0
         for k, v in self.MOBIL.items():
             getattr(tr, k)[0] = v
-        choice = int(driver_accelerations(road, tr, lane_frame(road, tr))["target_lane"][0])
+        choice = int(driver_accelerations(road, tr, lane_frame(road, tr)).target_lane[0])
         lateral = KEEP
         if choice != e.lane:
             lateral = LEFT if road.lanes[e.lane].left == choice else RIGHT

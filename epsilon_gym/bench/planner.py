@@ -1,30 +1,18 @@
-"""``epsilon-gym bench planner``: decision latency of the behaviour planners on recorded scenes.
-
-Scenes are recorded by driving ``epsilon_gym/Highway-v0`` with the ``idm`` agent (seeded) and
-keeping, every 3 s (at most 6 per episode, so that many episodes, lanes and traffic situations
-are covered), the scene cut down to its n nearest perceived vehicles when it has at least n
-(as if the sensor range ended at the n-th nearest vehicle); n = 10 uses the default traffic,
-n = 30 denser traffic (``vehicles_count`` 80, density 1.5, sensor range 200 m). The scenes of
-one episode are replayed in order to one planner object. Each planner then runs
-``plan()`` on every scene, single-threaded, timed with ``time.perf_counter`` (wall clock) and
-``time.process_time`` (CPU of this process; robust to other load on a shared machine).
-
-Report: ``{"<planner>": {"<n> vehicles": {"median_ms", "p95_ms", "rollouts", "cpu_median_ms",
-"scenes"}}}`` for ``eudm``, ``eudm-nocfb``, ``mpdm``; ``ssc`` (from
-``epsilon_gym.bench.ssc.bench_ssc`` on the recorded scenes and eudm's decisions) and
-``eudm+ssc`` (eudm plus ``SscPlanner.plan`` per scene) when the SSC package provides them.
-"""
+"""Decision latency of the behaviour planners (and SSC, EUDM + SSC) on scenes recorded from
+``epsilon_gym/Highway-v0`` (``epsilon-gym bench planner``; see docs/design/benchmarks.md)."""
 
 from __future__ import annotations
 
-import importlib
 import os
 import time
 from dataclasses import replace
 
 import numpy as np
 
-PLANNER_NAMES = ("eudm", "eudm-nocfb", "mpdm")
+from ..agents.episode import Step, make_env, run_episode
+
+PLANNER_NAMES = ("eudm", "eudm-nocfb", "mpdm")  # behaviour planners made by ``make_planner``
+BENCH_NAMES = PLANNER_NAMES + ("ssc", "eudm+ssc")
 SCENE_CONFIGS = {
     10: {},
     30: {"vehicles_count": 80, "vehicles_density": 1.5, "sensor_range": 200.0},
@@ -45,31 +33,33 @@ def record_scenes(n_vehicles: int, count: int, seed: int, max_episodes: int = 10
     """Episodes (lists, in time order) of scenes with exactly ``n_vehicles`` perceived
     vehicles, ``count`` scenes in all: every ``every``-th policy step (from step 2), at most
     ``per_episode`` per episode, so that the scenes cover many lanes and traffic situations."""
-    import gymnasium as gym
+    from ..agents import make_agent
 
-    import epsilon_gym  # noqa: F401
-    from epsilon_gym.agents import make_agent
-
-    env = gym.make("epsilon_gym/Highway-v0", config=dict(SCENE_CONFIGS.get(n_vehicles, {})))
+    env = make_env("epsilon_gym/Highway-v0", dict(SCENE_CONFIGS.get(n_vehicles, {})))
     agent = make_agent("idm")
-    episodes, total = [], 0
-    for ep in range(max_episodes):
-        obs, info = env.reset(seed=seed + ep)
-        agent.reset(env, seed + ep)
-        scenes, done, k = [], False, 0
-        while not done and total + len(scenes) < count and len(scenes) < per_episode:
-            scene = env.unwrapped.perceive()
-            if k >= 2 and (k - 2) % every == 0 and scene.n >= n_vehicles:
-                scenes.append(trim_scene(scene, n_vehicles))
-            obs, _, term, trunc, info = env.step(agent.act(obs, info))
-            done = term or trunc
-            k += 1
-        if scenes:
-            episodes.append(scenes)
-            total += len(scenes)
-        if total >= count:
-            break
-    env.close()
+    episodes: list[list] = []
+    total = 0
+    try:
+        for ep in range(max_episodes):
+            scenes: list = []
+
+            def on_step(step: Step, scenes: list = scenes, before: int = total) -> bool:
+                k = step.index + 1  # policy steps taken: the scene the next action sees
+                if step.terminated or step.truncated:
+                    return False
+                scene = env.unwrapped.perceive()
+                if k >= 2 and (k - 2) % every == 0 and scene.n >= n_vehicles:
+                    scenes.append(trim_scene(scene, n_vehicles))
+                return before + len(scenes) >= count or len(scenes) >= per_episode
+
+            run_episode(env, agent, seed + ep, on_step=on_step)
+            if scenes:
+                episodes.append(scenes)
+                total += len(scenes)
+            if total >= count:
+                break
+    finally:
+        env.close()
     if total == 0:
         raise RuntimeError(f"no scene with {n_vehicles} perceived vehicles was recorded")
     return episodes
@@ -89,7 +79,15 @@ def make_planner(name: str):
         from ..planners.mpdm import MpdmPlanner
 
         return MpdmPlanner()
-    raise ValueError(f"unknown planner {name!r}; choose from {list(PLANNER_NAMES) + ['ssc', 'eudm+ssc']}")
+    raise ValueError(f"unknown planner {name!r}; choose from {list(PLANNER_NAMES)}")
+
+
+def _latency_stats(wall: list[float], cpu: list[float], rollouts: list[int]) -> dict:
+    """Median / p95 wall clock [ms], median CPU time [ms] and rollouts of timed ``plan`` calls."""
+    ms = 1e3 * np.asarray(wall)
+    return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
+            "rollouts": int(np.median(rollouts)), "cpu_median_ms": float(1e3 * np.median(cpu)),
+            "scenes": len(ms)}
 
 
 def time_planner(name: str, episodes: list[list]) -> tuple[dict, list]:
@@ -106,67 +104,17 @@ def time_planner(name: str, episodes: list[list]) -> tuple[dict, list]:
             cpu.append(time.process_time() - c0)
             rollouts.append(d.rollouts)
             pairs.append((scene, d))
-    ms = 1e3 * np.asarray(wall)
-    return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
-            "rollouts": int(np.median(rollouts)), "cpu_median_ms": float(1e3 * np.median(cpu)),
-            "scenes": len(ms)}, pairs
+    return _latency_stats(wall, cpu, rollouts), pairs
 
 
-def _ssc_module(name: str):
-    try:
-        return importlib.import_module(name)
-    except ImportError:
-        return None
-
-
-def bench_planners(names: list[str], scenes: int = 30, seed: int = 0) -> dict:
-    """Latency report (see the module docstring) for ``names`` on ``scenes`` recorded scenes
-    per vehicle count (10 and 30)."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    names = list(names)
-    for n in names:
-        if n not in PLANNER_NAMES + ("ssc", "eudm+ssc"):
-            make_planner(n)  # raises with the list of names
-    report: dict = {}
-    need_eudm = any(n in ("ssc", "eudm+ssc") for n in names)
-    for n_veh in SCENE_CONFIGS:
-        label = f"{n_veh} vehicles"
-        episodes = record_scenes(n_veh, scenes, seed)
-        eudm_pairs = None
-        for name in names:
-            if name in PLANNER_NAMES:
-                stats, pairs = time_planner(name, episodes)
-                report.setdefault(name, {})[label] = stats
-                if name == "eudm":
-                    eudm_pairs = pairs
-        if not need_eudm:
-            continue
-        if eudm_pairs is None:
-            _, eudm_pairs = time_planner("eudm", episodes)
-        if "ssc" in names:
-            mod = _ssc_module("epsilon_gym.bench.ssc")
-            if mod is None or not hasattr(mod, "bench_ssc"):
-                print("note: epsilon_gym.bench.ssc.bench_ssc is not available; skipping 'ssc'")
-            else:
-                out = mod.bench_ssc(eudm_pairs).get("ssc", {})
-                nested = any(str(k).endswith("vehicles") for k in out)
-                report.setdefault("ssc", {}).update(out if nested else {label: out})
-        if "eudm+ssc" in names:
-            mod = _ssc_module("epsilon_gym.planners.ssc")
-            if mod is None or not hasattr(mod, "SscPlanner"):
-                print("note: epsilon_gym.planners.ssc.SscPlanner is not available; skipping 'eudm+ssc'")
-            else:
-                report.setdefault("eudm+ssc", {})[label] = _time_eudm_ssc(mod.SscPlanner, episodes)
-    return report
-
-
-def _time_eudm_ssc(ssc_cls, episodes: list[list]) -> dict:
-    """Latency of one full cycle: EUDM decision then SSC trajectory, per scene."""
+def time_eudm_ssc(episodes: list[list]) -> dict:
+    """Latency of one full expert cycle per scene: EUDM decision then SSC trajectory."""
     from ..planners.eudm import EudmPlanner
+    from ..planners.ssc import SscPlanner
 
     wall, cpu, rollouts = [], [], []
     for scenes in episodes:
-        eudm, ssc = EudmPlanner(), ssc_cls()
+        eudm, ssc = EudmPlanner(), SscPlanner()
         for scene in scenes:
             t0, c0 = time.perf_counter(), time.process_time()
             d = eudm.plan(scene)
@@ -174,10 +122,48 @@ def _time_eudm_ssc(ssc_cls, episodes: list[list]) -> dict:
             wall.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
             rollouts.append(d.rollouts)
-    ms = 1e3 * np.asarray(wall)
-    return {"median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
-            "rollouts": int(np.median(rollouts)), "cpu_median_ms": float(1e3 * np.median(cpu)),
-            "scenes": len(ms)}
+    return _latency_stats(wall, cpu, rollouts)
+
+
+def check_planner_names(names: list[str]) -> None:
+    """``ValueError`` naming the allowed planners if one of ``names`` is unknown."""
+    for name in names:
+        if name not in BENCH_NAMES:
+            raise ValueError(f"unknown planner {name!r}; choose from {list(BENCH_NAMES)}")
+
+
+def bench_scene_set(names: list[str], episodes: list[list]) -> dict:
+    """``{planner: stats}`` of ``names`` on one set of recorded scene episodes."""
+    from .ssc import bench_ssc
+
+    rows: dict = {}
+    eudm_pairs = None
+    for name in names:
+        if name in PLANNER_NAMES:
+            rows[name], pairs = time_planner(name, episodes)
+            if name == "eudm":
+                eudm_pairs = pairs
+    if "ssc" in names:
+        if eudm_pairs is None:
+            _, eudm_pairs = time_planner("eudm", episodes)
+        rows["ssc"] = bench_ssc(eudm_pairs)["ssc"]
+    if "eudm+ssc" in names:
+        rows["eudm+ssc"] = time_eudm_ssc(episodes)
+    return rows
+
+
+def bench_planners(names: list[str], scenes: int = 30, seed: int = 0) -> dict:
+    """``{planner: {"<n> vehicles": stats}}`` for ``names`` on ``scenes`` recorded scenes per
+    vehicle count of ``SCENE_CONFIGS`` (see docs/design/benchmarks.md)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    names = list(names)
+    check_planner_names(names)
+    report: dict = {}
+    for n_veh in SCENE_CONFIGS:
+        rows = bench_scene_set(names, record_scenes(n_veh, scenes, seed))
+        for name, stats in rows.items():
+            report.setdefault(name, {})[f"{n_veh} vehicles"] = stats
+    return report
 
 
 def _fmt(r: dict, key: str, spec: str) -> str:
@@ -192,8 +178,10 @@ def print_planner_report(report: dict) -> None:
     """The report as a table: planner x vehicle count."""
     print(f"{'planner':12s} {'scene':12s} {'median ms':>10s} {'p95 ms':>8s} {'cpu med ms':>11s} "
           f"{'rollouts':>9s} {'scenes':>7s}")
+    columns = (("median_ms", "10.2f"), ("p95_ms", "8.2f"), ("cpu_median_ms", "11.2f"),
+               ("rollouts", "9d"), ("scenes", "7d"))
     for name, rows in report.items():
         for label, r in rows.items():
             if isinstance(r, dict):
-                print(f"{name:12s} {label:12s} {_fmt(r, 'median_ms', '10.2f')} {_fmt(r, 'p95_ms', '8.2f')} "
-                      f"{_fmt(r, 'cpu_median_ms', '11.2f')} {_fmt(r, 'rollouts', '9d')} {_fmt(r, 'scenes', '7d')}")
+                cells = " ".join(_fmt(r, key, spec) for key, spec in columns)
+                print(f"{name:12s} {label:12s} {cells}")

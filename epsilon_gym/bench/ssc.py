@@ -1,10 +1,6 @@
-"""SSC latency benchmark over recorded (scene, decision) pairs, for ``epsilon-gym bench planner``.
-
-Each pair is planned ``repeats`` times by a fresh planner (cold: no warm start from another
-scene, no cached OSQP solver), so the numbers are an upper bound for closed-loop cycles, which
-warm-start from the previous one. Pin the process to one core (``taskset -c 0``) and set
-``OMP_NUM_THREADS=1`` for the one-core figure.
-"""
+"""SSC latency over (scene, decision) pairs: cold (a fresh planner per pair) and in closed-loop
+order (``epsilon-gym bench ssc``, and the ``ssc`` row of ``bench planner``; see
+docs/design/benchmarks.md)."""
 
 from __future__ import annotations
 
@@ -12,6 +8,7 @@ import time
 
 import numpy as np
 
+from ..agents.episode import make_env, run_episode
 from ..planners.decision import Decision
 from ..planners.ssc.planner import SscConfig, SscPlanner
 from ..traffic.scene import Scene
@@ -26,11 +23,12 @@ def _stats(values: list[float]) -> tuple[float, float]:
 
 def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int = 5,
               config: SscConfig | None = None) -> dict:
-    """{"ssc": {"median_ms", "p95_ms", "cpu_median_ms", "cpu_p95_ms", "corridor_median_ms", "corridor_p95_ms", "qp_median_ms",
-    "qp_p95_ms", "grid_median_ms", "osqp_iterations_median", "osqp_iterations_p95",
-    "failure_rate", "failures", "cycles"}}: cycle = grid + corridor + QP + conversion [ms];
-    failure rate over the pairs (first repeat), ``failures`` counts them by type. ``cpu_*``:
-    process CPU time of the same cycles (insensitive to other processes on a shared machine)."""
+    """{"ssc": {"median_ms", "p95_ms", "cpu_median_ms", "cpu_p95_ms", "corridor_median_ms",
+    "corridor_p95_ms", "qp_median_ms", "qp_p95_ms", "grid_median_ms", "osqp_iterations_median",
+    "osqp_iterations_p95", "failure_rate", "failures", "cycles"}}: cycle = grid + corridor + QP
+    + conversion [ms]; failure rate over the pairs (first repeat), ``failures`` counts them by
+    type. ``cpu_*``: process CPU time of the same cycles (insensitive to other processes on a
+    shared machine)."""
     total, cpu, grid, corridor, qp, iters = [], [], [], [], [], []
     failures: dict[str, int] = {}
     for scene, decision in scenes_and_decisions:
@@ -40,11 +38,11 @@ def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int =
             res = planner.plan(scene, decision)
             cpu.append(1e3 * (time.process_time() - c0))
             t = res.timing_ms
-            total.append(t["total"])
-            grid.append(t["grid"])
-            corridor.append(t["corridor"])
+            total.append(t.total)
+            grid.append(t.grid)
+            corridor.append(t.corridor)
             if res.ok or (res.failure is not None and res.failure.value == "qp_failed"):
-                qp.append(t["qp"])
+                qp.append(t.qp)
                 iters.append(res.iterations)
             if r == 0 and not res.ok:
                 key = res.failure.value if res.failure is not None else "unknown"
@@ -56,38 +54,13 @@ def bench_ssc(scenes_and_decisions: list[tuple[Scene, Decision]], repeats: int =
     g_med, _ = _stats(grid)
     i_med, i_p95 = _stats(iters)
     cpu_med, cpu_p95 = _stats(cpu)
-    return {"ssc": {"median_ms": med, "p95_ms": p95, "cpu_median_ms": cpu_med, "cpu_p95_ms": cpu_p95, "corridor_median_ms": c_med,
+    return {"ssc": {"median_ms": med, "p95_ms": p95, "cpu_median_ms": cpu_med,
+                    "cpu_p95_ms": cpu_p95, "corridor_median_ms": c_med,
                     "corridor_p95_ms": c_p95, "qp_median_ms": q_med, "qp_p95_ms": q_p95,
                     "grid_median_ms": g_med, "osqp_iterations_median": i_med,
                     "osqp_iterations_p95": i_p95,
                     "failure_rate": float(sum(failures.values()) / n), "failures": failures,
                     "cycles": len(total)}}
-
-
-def bench_eudm_ssc(scenes: list[Scene], repeats: int = 3, eudm_config=None,
-                   config: SscConfig | None = None) -> dict:
-    """{"eudm+ssc": {"median_ms", "p95_ms", "eudm_median_ms", "ssc_median_ms", "failure_rate"}}:
-    the full expert cycle (EUDM decision + SSC plan) per scene; needs ``planners.eudm``."""
-    from ..planners.eudm import EudmPlanner
-
-    total, eudm_t, ssc_t = [], [], []
-    failed = 0
-    for scene in scenes:
-        for r in range(max(1, repeats)):
-            eudm, ssc = EudmPlanner(eudm_config), SscPlanner(config)
-            t0 = time.perf_counter()
-            decision = eudm.plan(scene)
-            t1 = time.perf_counter()
-            res = ssc.plan(scene, decision)
-            t2 = time.perf_counter()
-            total.append(1e3 * (t2 - t0))
-            eudm_t.append(1e3 * (t1 - t0))
-            ssc_t.append(1e3 * (t2 - t1))
-            failed += int(r == 0 and not res.ok)
-    med, p95 = _stats(total)
-    return {"eudm+ssc": {"median_ms": med, "p95_ms": p95, "eudm_median_ms": _stats(eudm_t)[0],
-                         "ssc_median_ms": _stats(ssc_t)[0],
-                         "failure_rate": float(failed / max(len(scenes), 1))}}
 
 
 def bench_ssc_sequence(scenes_and_decisions: list[tuple[Scene, Decision]],
@@ -101,59 +74,64 @@ def bench_ssc_sequence(scenes_and_decisions: list[tuple[Scene, Decision]],
         c0 = time.process_time()
         res = planner.plan(scene, decision)
         cpu.append(1e3 * (time.process_time() - c0))
-        total.append(res.timing_ms["total"])
-        qp.append(res.timing_ms["qp"])
+        total.append(res.timing_ms.total)
+        qp.append(res.timing_ms.qp)
         iters.append(res.iterations)
         failed += int(not res.ok)
     med, p95 = _stats(total)
     return {"ssc_closed_loop": {"median_ms": med, "p95_ms": p95, "cpu_median_ms": _stats(cpu)[0],
-                                "qp_median_ms": _stats(qp)[0], "osqp_iterations_median": _stats(iters)[0],
+                                "qp_median_ms": _stats(qp)[0],
+                                "osqp_iterations_median": _stats(iters)[0],
                                 "osqp_iterations_p95": _stats(iters)[1],
                                 "failure_rate": failed / max(len(scenes_and_decisions), 1)}}
 
 
-def record_pairs(env_id: str, episodes: int = 3, duration: float = 30.0, seed: int = 0) -> list:
-    """(scene, decision) pairs recorded by running the ``eudm+ssc`` agent in ``env_id``."""
-    import gymnasium as gym
+class _PairRecorder:
+    """Wraps an agent; after each ``act`` that produced a decision, keeps (scene, decision)."""
 
-    import epsilon_gym  # noqa: F401  (registers the envs)
-    from epsilon_gym.agents.eudm_ssc import EudmSscAgent
+    def __init__(self, agent) -> None:
+        self.agent, self.env, self.pairs = agent, None, []
 
-    pairs = []
+    @property
+    def last_info(self):
+        return self.agent.last_info
+
+    def reset(self, env, seed: int | None = None) -> None:
+        self.env = env
+        self.agent.reset(env, seed=seed)
+
+    def act(self, observation, info: dict):
+        action = self.agent.act(observation, info)
+        decision = getattr(self.agent.last_info, "decision", None)
+        if decision is not None:
+            self.pairs.append((self.env.unwrapped.perceive(), decision))
+        return action
+
+
+def record_pairs(env_id: str, episodes: int = 3, duration: float = 30.0, seed: int = 0,
+                 env_config: dict | None = None) -> list[tuple[Scene, Decision]]:
+    """(scene, decision) pairs of the ``eudm+ssc`` agent's planning cycles in ``episodes``
+    episodes of ``env_id`` (seeds ``seed``, ``seed + 1``, ...; ``env_config`` overrides)."""
+    from ..agents.eudm_ssc import EudmSscAgent
+
+    pairs: list[tuple[Scene, Decision]] = []
+    config = {"action": {"type": "continuous"}, "duration": duration, **(env_config or {})}
     for k in range(episodes):
-        env = gym.make(env_id, config={"action": {"type": "continuous"}, "duration": duration})
-        agent = EudmSscAgent()
-        obs, info = env.reset(seed=seed + k)
-        agent.reset(env, seed + k)
-        done = False
-        while not done:
-            action = agent.act(obs, info)
-            if agent.last_info.get("decision") is not None:
-                pairs.append((env.unwrapped.perceive(), agent.last_info["decision"]))
-            obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-        env.close()
+        recorder = _PairRecorder(EudmSscAgent())
+        env = make_env(env_id, config)
+        try:
+            run_episode(env, recorder, seed + k)
+        finally:
+            env.close()
+        pairs.extend(recorder.pairs)
     return pairs
 
 
-if __name__ == "__main__":
-    # python -m epsilon_gym.bench.ssc [--env ID --episodes N | --random N]
-    import argparse
-    import json
-
-    from ..testing import random_scenes
-
-    ap = argparse.ArgumentParser(description="SSC latency on recorded or synthetic scenes")
-    ap.add_argument("--env", action="append", help="record scenes from this env id (repeatable)")
-    ap.add_argument("--episodes", type=int, default=3)
-    ap.add_argument("--random", type=int, default=100, help="synthetic scenes when no --env")
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
-    if args.env:
-        pairs = [p for e in args.env for p in record_pairs(e, args.episodes)]
-    else:
-        pairs = random_scenes(args.random, seed=0)
-    out = bench_ssc(pairs, repeats=args.repeats)
-    if args.env:
+def bench_ssc_report(pairs: list[tuple[Scene, Decision]], repeats: int = 3,
+                     closed_loop: bool = True) -> dict:
+    """``bench_ssc`` of ``pairs`` and, when they come from closed-loop episodes
+    (``closed_loop``), ``bench_ssc_sequence`` too."""
+    out = bench_ssc(pairs, repeats=repeats)
+    if closed_loop:
         out.update(bench_ssc_sequence(pairs))
-    print(json.dumps(out, indent=2))
+    return out

@@ -6,9 +6,10 @@ Every stage calls the ``epsilon-gym`` CLI (the commands are printed and logged t
 ``ROOT/commands.log``), skips work that is already on disk and resumes interrupted work, and
 records its wall time in ``ROOT/timings.json``::
 
-    python epsilon_gym/bench/train_highway.py --expert eudm --root runs/train_eudm
-    python epsilon_gym/bench/train_highway.py --expert eudm --root runs/train_eudm --stages eval,plot
-    python epsilon_gym/bench/train_highway.py --expert eudm+ssc --root runs/train_ssc \
+    python -m epsilon_gym.bench.train_highway --expert eudm --root runs/train_eudm
+    python -m epsilon_gym.bench.train_highway --expert eudm --root runs/train_eudm \
+        --stages eval,plot
+    python -m epsilon_gym.bench.train_highway --expert eudm+ssc --root runs/train_ssc \
         --env-config '{"action": {"type": "continuous"}}' --refs random,zero --tag continuous \
         --stages collect,bc,dagger,eval,plot
 """
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import subprocess
 import sys
@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 
 import yaml
+
+from .train_plots import read_timings
 
 ENV = "epsilon_gym/Highway-v0"
 SEEDS = "1000-1049"  # the dev suite's Highway-v0 seeds (config {})
@@ -38,7 +40,7 @@ def run(cmd: list[str], root: Path, stage: str) -> None:
         f.write(f"[{stage}] {line}\n")
     t = time.perf_counter()
     subprocess.run(cmd, check=True)
-    timings = json.loads((root / "timings.json").read_text()) if (root / "timings.json").exists() else {}
+    timings = read_timings(root)
     timings.setdefault(stage, 0.0)
     timings[stage] = round(timings[stage] + time.perf_counter() - t, 1)
     (root / "timings.json").write_text(json.dumps(timings, indent=2))
@@ -54,7 +56,7 @@ def write_cfg(root: Path, name: str, data: dict) -> str:
 def stage_collect(a, root):
     run(["epsilon-gym", "collect", "--agent", a.expert, "--env", ENV, "--episodes", str(a.episodes),
          "--out", str(root / "demos"), "--workers", str(a.workers), "--seed", "0", "--resume",
-         "--config", a.env_config, "--no-progress"], root, "collect")
+         "--env-config", a.env_config, "--no-progress"], root, "collect")
 
 
 def stage_bc(a, root):
@@ -64,21 +66,25 @@ def stage_bc(a, root):
             continue
         cfg = write_cfg(root, f"bc_n{n:03d}", {"max_episodes": n})
         run(["epsilon-gym", "train", "bc", "--env", ENV, "--dataset", str(root / "demos"),
-             "--config", cfg, "--out", str(out), "--seed", "0", "--no-progress"], root, "bc")
+             "--hyperparams", cfg, "--out", str(out), "--seed", "0", "--no-progress"], root,
+            "bc")
 
 
 def stage_dagger(a, root):
-    cfg = write_cfg(root, "dagger", {"rounds": a.dagger_rounds, "initial_episodes": a.dagger_initial,
-                                     "episodes_per_round": a.dagger_per_round, "n_envs": a.workers})
+    cfg = write_cfg(root, "dagger", {"rounds": a.dagger_rounds,
+                                     "initial_episodes": a.dagger_initial,
+                                     "episodes_per_round": a.dagger_per_round,
+                                     "n_envs": a.workers})
     run(["epsilon-gym", "train", "dagger", "--env", ENV, "--dataset", str(root / "demos"),
-         "--expert", a.expert, "--config", cfg, "--out", str(root / "dagger"), "--seed", "0",
+         "--expert", a.expert, "--hyperparams", cfg, "--out", str(root / "dagger"), "--seed", "0",
          "--resume", "--no-progress"], root, "dagger")
 
 
 def stage_ppo(a, root):
     cfg = write_cfg(root, "ppo", {"keep_checkpoints": 0, "checkpoint_freq": a.ppo_steps // 6,
                                   "n_envs": a.workers})
-    run(["epsilon-gym", "train", "ppo", "--env", ENV, "--config", cfg, "--out", str(root / "ppo"),
+    run(["epsilon-gym", "train", "ppo", "--env", ENV, "--hyperparams", cfg,
+         "--out", str(root / "ppo"),
          "--timesteps", str(a.ppo_steps), "--seed", "0", "--resume", "--no-progress"], root, "ppo")
 
 
@@ -87,7 +93,8 @@ def stage_bcppo(a, root):
     cfg = write_cfg(root, "bc_ppo", {"keep_checkpoints": 0, "checkpoint_freq": a.bcppo_steps // 4,
                                      "freeze_policy_steps": a.bcppo_freeze, "n_envs": a.workers,
                                      "learning_rate": 1.0e-4, "ent_coef": 0.0})
-    run(["epsilon-gym", "train", "ppo", "--env", ENV, "--config", cfg, "--out", str(root / "bc_ppo"),
+    run(["epsilon-gym", "train", "ppo", "--env", ENV, "--hyperparams", cfg,
+         "--out", str(root / "bc_ppo"),
          "--init-from", str(bc), "--timesteps", str(a.bcppo_steps), "--seed", "0", "--resume",
          "--no-progress"], root, "bcppo")
 
@@ -103,7 +110,8 @@ def main_agents(a, root) -> dict[str, str]:
 
 
 def curve_agents(a, root) -> list[str]:
-    models = sorted((root / "bc").glob("n*/model.zip")) + sorted((root / "dagger" / "rounds").glob("round-*/model.zip"))
+    models = (sorted((root / "bc").glob("n*/model.zip"))
+              + sorted((root / "dagger" / "rounds").glob("round-*/model.zip")))
     for run_dir in ("ppo", "bc_ppo"):
         models += sorted((root / run_dir / "checkpoints").glob("model_*_steps.zip"))
     return [f"sb3:{m}" for m in models]
@@ -112,7 +120,7 @@ def curve_agents(a, root) -> list[str]:
 def evaluate(agents: list[str], out: Path, root: Path, workers: int, env_config: str) -> None:
     cmd = ["epsilon-gym", "evaluate", "--env", ENV, "--seeds", SEEDS, "--out", str(out),
            "--workers", str(workers), "--resume", "--no-progress", "--no-plots",
-           "--config", env_config, "--import", "train_refs"]
+           "--env-config", env_config]
     for ag in agents:
         cmd += ["--agent", ag]
     run(cmd, root, "eval")
@@ -124,7 +132,7 @@ def stage_eval(a, root):
 
 
 def stage_plot(a, root):
-    import train_plots
+    from . import train_plots
 
     train_plots.make_all(root, a.expert, main_agents(a, root), Path(a.docs), a.tag, a.title)
 
@@ -145,7 +153,7 @@ def main(argv=None) -> int:
     p.add_argument("--bcppo-freeze", type=int, default=4096)
     p.add_argument("--env-config", default="{}", help="env config (JSON) for collect and evaluate")
     p.add_argument("--refs", default="idm,random,keep-accelerate",
-                   help="reference agents on the leaderboard (train_refs.py adds keep-accelerate, zero)")
+                   help="reference agents on the leaderboard (e.g. keep-accelerate, zero)")
     p.add_argument("--stages", default=",".join(STAGES))
     p.add_argument("--docs", default="docs")
     p.add_argument("--tag", default="semantic", help="plot names: docs/training_<tag>_*.png")
@@ -153,9 +161,6 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     root = Path(a.root)
     root.mkdir(parents=True, exist_ok=True)
-    here = str(Path(__file__).parent)
-    sys.path.insert(0, here)  # train_plots, and train_refs for `evaluate --import train_refs`
-    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [here, os.environ.get("PYTHONPATH")]))
     for stage in a.stages.split(","):
         if stage not in STAGES:
             raise SystemExit(f"unknown stage {stage!r}; choose from {STAGES}")

@@ -1,5 +1,6 @@
-"""Plots and the results table for epsilon_gym/bench/train_highway.py (reads ROOT/eval_*/summary.json,
-the BC/DAgger sidecars and histories, PPO checkpoints and training episode logs)."""
+"""Plots and the results table for ``epsilon_gym.bench.train_highway`` (reads
+ROOT/eval_*/summary.json, the BC/DAgger sidecars and histories, PPO checkpoints and training
+episode logs)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 ENV = "epsilon_gym/Highway-v0"
+
+
+def read_timings(root: Path) -> dict:
+    """ROOT/timings.json (stage -> wall seconds), or ``{}`` before the first stage."""
+    path = Path(root) / "timings.json"
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def _summary(path: Path) -> dict[str, dict]:
@@ -38,7 +45,7 @@ def _errorbar(ax, xs, rows, key, **kw):
 
 def _refs(ax, refs: dict, key: str) -> None:
     styles = [("k", "--"), ("g", ":"), ("r", "-."), ("gray", (0, (1, 3))), ("brown", ":")]
-    for (name, metrics), (color, ls) in zip(refs.items(), styles):
+    for (name, metrics), (color, ls) in zip(refs.items(), styles, strict=False):
         if metrics:
             ax.axhline(_m(metrics, key)[0], ls=ls, color=color, lw=1, label=name)
 
@@ -126,16 +133,18 @@ def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path, t
 
 def _rl_figure(root: Path, curves: dict, refs: dict, path: Path, title: str) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for run, name, color in (("ppo", "PPO from reward", "tab:blue"), ("bc_ppo", "BC -> PPO", "tab:purple")):
+    for run, name, color in (("ppo", "PPO from reward", "tab:blue"),
+                             ("bc_ppo", "BC -> PPO", "tab:purple")):
         pts = ppo_points(root, run, curves)
         for ax, key in ((axes[0], "driving_score"), (axes[1], "success_rate")):
-            _errorbar(ax, [p[0] for p in pts], [p[1] for p in pts], key, label=f"{name} (dev seeds)",
-                      color=color)
+            _errorbar(ax, [p[0] for p in pts], [p[1] for p in pts], key,
+                      label=f"{name} (dev seeds)", color=color)
         log = _training_log(root, run)
         if log is not None:
             axes[1].plot(log[0], log[1], lw=0.8, alpha=0.6, color=color,
                          label=f"{name} (stochastic training episodes, mean of 100)")
-    for ax, key, label in ((axes[0], "driving_score", "driving score"), (axes[1], "success_rate", "success rate")):
+    for ax, key, label in ((axes[0], "driving_score", "driving score"),
+                           (axes[1], "success_rate", "success rate")):
         _refs(ax, refs, key)
         ax.set_xlabel("env steps (2 Hz decisions)")
         ax.set_ylabel(f"{label}")
@@ -154,7 +163,7 @@ def _fmt(metrics: dict, key: str, digits: int = 2) -> str:
 
 
 def _table(root, expert, main_agents, main, bc, dagger) -> dict:
-    timings = json.loads((root / "timings.json").read_text()) if (root / "timings.json").exists() else {}
+    timings = read_timings(root)
     extra = {}
     for name, spec in main_agents.items():
         if not spec.startswith("sb3:"):
@@ -179,7 +188,12 @@ def _table(root, expert, main_agents, main, bc, dagger) -> dict:
         lines.append(f"| {name} | {_fmt(m, 'success_rate')} | {_fmt(m, 'driving_score', 3)} | "
                      f"{_m(m, 'collision_rate')[0]:.2f} | {_m(m, 'mean_speed')[0]:.1f} | "
                      f"{_m(m, 'progress_m')[0]:.0f} | {_m(m, 'lane_changes_per_km')[0]:.2f} | "
-                     f"{e.get('labels') or '-'} | {e.get('steps') or '-'} | {e.get('wall') or '-'} |")
-    curve = {"bc": [(lab, ep, _m(m, "success_rate")[0], _m(m, "driving_score")[0]) for lab, ep, m in bc],
-             "dagger": [(lab, r, _m(m, "success_rate")[0], _m(m, "driving_score")[0]) for lab, r, m in dagger]}
+                     f"{e.get('labels') or '-'} | {e.get('steps') or '-'} | "
+                     f"{e.get('wall') or '-'} |")
+
+    def points(runs: list) -> list:
+        return [(lab, x, _m(m, "success_rate")[0], _m(m, "driving_score")[0])
+                for lab, x, m in runs]
+
+    curve = {"bc": points(bc), "dagger": points(dagger)}
     return {"table": "\n".join(lines) + "\n", "rows": rows, "curves": curve, "timings_s": timings}

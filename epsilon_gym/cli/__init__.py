@@ -1,9 +1,10 @@
 """The ``epsilon-gym`` console script.
 
 Subcommands: ``run`` (a short episode with a built-in agent, summary and GIF), ``bench``
-(``env``, ``planner``), ``evaluate`` (leaderboard runs), ``collect`` (expert demonstrations) and
-``train`` (bc, dagger, ppo, dqn, sac). Each lives in its own module, which defines
-``add_arguments(parser)`` and ``main(args) -> int``; they are imported only when used.
+(``env``, ``planner``, ``ssc``, ``calibration``, ``quality``), ``evaluate`` (leaderboard runs),
+``collect`` (expert demonstrations) and ``train`` (bc, dagger, ppo, dqn, sac). Each lives in its
+own module, which defines ``add_arguments(parser)`` and ``main(args) -> int``; they are imported
+only when used.
 """
 
 from __future__ import annotations
@@ -12,9 +13,13 @@ import argparse
 import importlib
 import sys
 
+from .. import __version__
+
 COMMANDS = {
-    "run": ("epsilon_gym.cli.run", "run a short episode with a built-in agent; print a summary, write a GIF"),
-    "bench": ("epsilon_gym.bench.env", "measure env throughput and planner latency"),
+    "run": ("epsilon_gym.cli.run",
+            "run a short episode with a built-in agent; print a summary, write a GIF"),
+    "bench": ("epsilon_gym.cli.bench",
+              "benchmarks and experiments: env, planner, ssc, calibration, quality"),
     "evaluate": ("epsilon_gym.cli.evaluate", "evaluate agents on seed suites; write a leaderboard"),
     "collect": ("epsilon_gym.cli.collect", "collect expert demonstrations as a Minari dataset"),
     "train": ("epsilon_gym.cli.train", "train bc, dagger, ppo, dqn or sac agents"),
@@ -22,8 +27,11 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the chosen command; its exit status (2 and
+    a one-line message for a ``ValueError`` or ``FileNotFoundError``)."""
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="epsilon-gym", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"epsilon-gym {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     # Build only the chosen subcommand's parser (keeps `--help` of one command cheap).

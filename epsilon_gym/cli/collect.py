@@ -5,8 +5,8 @@ Examples::
     epsilon-gym collect --agent eudm --env epsilon_gym/Highway-v0 --episodes 200 \\
         --out runs/demos --workers 2
     epsilon-gym collect ... --resume          # continue an interrupted collection
-    MINARI_DATASETS_PATH=runs/demos python -c \\
-        "import minari; d = minari.load_dataset('epsilon_gym/highway/eudm-v0'); print(d.total_episodes)"
+    MINARI_DATASETS_PATH=runs/demos python -c "import minari; \\
+        print(minari.load_dataset('epsilon_gym/highway/eudm-v0').total_episodes)"
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import argparse
 import json
 import sys
 
-from .options import parse_json_config
+from .options import add_env_config, env_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0,
                         help="episode i uses seed SEED + i (default: 0; the dev/test suites use "
                              "1000-1049 and 20000-20199)")
-    parser.add_argument("--config", default="{}", metavar="JSON", help="env config overrides")
+    add_env_config(parser)
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run")
     parser.add_argument("--chunk-size", type=int, default=10, metavar="K",
                         help="episodes per chunk, the unit of parallelism and resume (default: 10)")
@@ -46,7 +46,7 @@ def main(args: argparse.Namespace) -> int:
     from ..train.datasets import load_dataset
 
     spec = CollectSpec(agent=args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed,
-                       env_config=parse_json_config(args.config), chunk_size=args.chunk_size,
+                       env_config=env_config(args), chunk_size=args.chunk_size,
                        dataset_id=args.dataset_id)
     try:
         path = collect(spec, args.out, workers=args.workers, resume=args.resume,

@@ -5,7 +5,7 @@ Examples::
     epsilon-gym evaluate --agent idm --env epsilon_gym/Highway-v0 --seeds 1000-1049 --out runs/idm
     epsilon-gym evaluate --agent random --agent idm --suite dev --out runs/dev --video 1
     epsilon-gym evaluate --agent sb3:models/ppo.zip --env epsilon_gym/Merge-v0 --seeds 3,7,9 \\
-        --config '{"duration": 20}' --out runs/ppo
+        --env-config '{"duration": 20}' --out runs/ppo
     epsilon-gym evaluate --out runs/dev --resume ...      # continue an interrupted run
     epsilon-gym evaluate --out runs/dev --report-only     # rewrite summary/leaderboard/plots
 """
@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-from .options import parse_json_config
+from .options import add_env_config, env_config
 
 DEFAULT_OUT = "eval_results"
 
@@ -39,8 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="env id (repeatable), with --seeds")
     parser.add_argument("--seeds", metavar="SPEC", help="seeds: 1000-1049, 3,7,9 or a mix")
     parser.add_argument("--suite", metavar="NAME", help="a named seed suite (all its scenarios)")
-    parser.add_argument("--config", metavar="JSON", default="{}",
-                        help="env config overrides, as JSON or a path to a .json file")
+    add_env_config(parser)
     parser.add_argument("--workers", type=int, default=_cores(),
                         help="parallel episodes (default: one per core)")
     parser.add_argument("--backend", default="local", choices=("local", "ray"),
@@ -71,7 +70,7 @@ def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, list[int], 
     """(env_id, seeds, config) for each scenario chosen by --suite or --env/--seeds."""
     from ..eval.suites import load_suite, parse_seeds
 
-    override = parse_json_config(args.config)
+    override = env_config(args)
     if args.suite:
         if args.env or args.seeds:
             raise ValueError("give either --suite or --env/--seeds, not both")

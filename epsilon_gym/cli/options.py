@@ -1,13 +1,18 @@
-"""Reading env-config overrides given on the command line (one parser for every subcommand)."""
+"""The option vocabulary shared by the subcommands: ``--env-config JSON-or-path`` (env config
+overrides) and the one parser of JSON objects given on the command line."""
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+ENV_CONFIG_HELP = "env config overrides: a JSON object or the path of a .json file"
 
-def parse_json_config(text: str, option: str = "--config") -> dict:
-    """A JSON object given inline (``'{"duration": 10}'``) or as a path to a .json file."""
+
+def parse_json_config(text: str, option: str = "--env-config") -> dict:
+    """A JSON object given inline (``'{"duration": 10}'``) or as a path to a .json file;
+    ``ValueError`` naming ``option`` otherwise."""
     if text.strip().startswith("{"):
         src = text
     elif Path(text).is_file():
@@ -21,3 +26,22 @@ def parse_json_config(text: str, option: str = "--config") -> dict:
     if not isinstance(value, dict):
         raise ValueError(f"{option} must be a JSON object")
     return value
+
+
+def add_env_config(parser: argparse.ArgumentParser, help_text: str = ENV_CONFIG_HELP) -> None:
+    """Add ``--env-config JSON`` (default ``{}``) to ``parser``."""
+    parser.add_argument("--env-config", default="{}", metavar="JSON", help=help_text)
+
+
+def env_config(args: argparse.Namespace) -> dict:
+    """The parsed ``--env-config`` of ``args``."""
+    return parse_json_config(args.env_config, "--env-config")
+
+
+def write_report(path: str | None, report: dict) -> None:
+    """Write ``report`` as JSON to ``path`` (``--json``) when given, and say so."""
+    if path:
+        from ..atomic import write_json
+
+        write_json(path, report, indent=2, default=float)
+        print(f"wrote {path}")

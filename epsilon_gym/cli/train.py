@@ -19,6 +19,8 @@ import argparse
 import json
 import sys
 
+from .options import add_env_config, env_config
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``train`` options to ``parser``."""
@@ -26,34 +28,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1]
     parser.add_argument("algo", choices=("bc", "dagger", "ppo", "dqn", "sac"))
     parser.add_argument("--env", default="epsilon_gym/Highway-v0", metavar="ID")
-    parser.add_argument("--config", metavar="FILE",
+    parser.add_argument("--hyperparams", metavar="FILE",
                         help="YAML overrides of hyperparams/<algo>.yml (a flat mapping)")
-    parser.add_argument("--env-config", metavar="JSON",
-                        help="env config overrides (merged into the config's env_config)")
+    add_env_config(parser, "env config overrides, a JSON object or .json file (merged into "
+                           "the hyperparams' env_config)")
     parser.add_argument("--out", required=True, metavar="DIR")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timesteps", type=int, metavar="N", help="ppo/dqn/sac: total env steps")
     parser.add_argument("--dataset", metavar="DIR",
-                        help="bc/dagger: Minari dataset (a root from `collect --out`, or a dataset folder)")
-    parser.add_argument("--expert", metavar="NAME", help="dagger: expert agent (default from config: eudm)")
+                        help="bc/dagger: Minari dataset (a root from `collect --out`, or a "
+                             "dataset folder)")
+    parser.add_argument("--expert", metavar="NAME",
+                        help="dagger: expert agent (default from the hyperparams: eudm)")
     parser.add_argument("--init-from", metavar="ZIP", help="ppo: start from this BC/PPO policy")
     parser.add_argument("--resume", action="store_true",
-                        help="continue an interrupted run in --out (RL: newest checkpoint; dagger: last round)")
+                        help="continue an interrupted run in --out (RL: newest checkpoint; "
+                             "dagger: last round)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    from .options import parse_json_config
-
     over: dict = {}
     if args.timesteps is not None:
         if args.algo in ("bc", "dagger"):
-            raise ValueError(f"--timesteps does not apply to {args.algo} (set epochs/rounds in --config)")
+            raise ValueError(f"--timesteps does not apply to {args.algo} "
+                             "(set epochs/rounds in --hyperparams)")
         if args.timesteps < 1:
             raise ValueError("--timesteps must be >= 1")
         over["n_timesteps"] = args.timesteps
-    if args.env_config:
-        over["env_config"] = parse_json_config(args.env_config)
+    env_overrides = env_config(args)
+    if env_overrides:
+        over["env_config"] = env_overrides
     if args.expert:
         if args.algo != "dagger":
             raise ValueError("--expert applies to dagger only")
@@ -69,7 +74,7 @@ def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym train``; 0 on success."""
     from ..train.config import load_user_config, resolve
 
-    cfg = resolve(args.algo, args.env, load_user_config(args.config), _overrides(args))
+    cfg = resolve(args.algo, args.env, load_user_config(args.hyperparams), _overrides(args))
     try:
         if args.algo == "bc":
             from ..train.bc import run_bc
@@ -102,13 +107,18 @@ def _evaluate_hint(args: argparse.Namespace) -> str:
 
     model = Path(args.out) / "model.zip"
     action = (read_sidecar(model).get("env_config") or {}).get("action")
-    extra = f" --config '{json.dumps({'action': action})}'" if action and action.get("type") != "semantic" else ""
+    extra = ""
+    if action and action.get("type") != "semantic":
+        extra = f" --env-config '{json.dumps({'action': action})}'"
     return f"epsilon-gym evaluate --agent sb3:{model} --env {args.env} --seeds 1000-1049{extra}"
 
 
 def _dagger(args: argparse.Namespace, cfg: dict) -> dict:
+    from pathlib import Path
+
     from ..train.common import write_yaml
     from ..train.dagger import run_dagger
+    from ..train.rl import RESUME_MAY_CHANGE, as_yaml_reads, check_resume_config
 
     demos, summary = None, None
     if args.dataset:
@@ -121,11 +131,18 @@ def _dagger(args: argparse.Namespace, cfg: dict) -> dict:
 
         if int(cfg.get("initial_episodes", 0)) > 0:
             raise ValueError("dagger with initial_episodes > 0 needs --dataset DIR "
-                             "(or set initial_episodes: 0 in --config)")
+                             "(or set initial_episodes: 0 in --hyperparams)")
         env_config = dict(cfg.get("env_config") or {})
         obs_space, act_space = env_spaces(args.env, env_config)
     cfg = {**cfg, "env_config": env_config}
-    write_yaml(f"{args.out}/config.yml", {"algo": "dagger", "env_id": args.env, "seed": args.seed,
-                                          "dataset": args.dataset, "dataset_summary": summary, **cfg})
+    run_config = as_yaml_reads({"algo": "dagger", "env_id": args.env, "seed": args.seed,
+                                "dataset": args.dataset, "dataset_summary": summary, **cfg})
+    held = (Path(args.out) / "dagger" / "history.json").is_file()
+    if held and not args.resume:
+        raise ValueError(f"{args.out} already holds a DAgger run; use --resume or another --out")
+    if held and (Path(args.out) / "config.yml").is_file():
+        check_resume_config(Path(args.out) / "config.yml", run_config,
+                            (*RESUME_MAY_CHANGE, "rounds"))
+    write_yaml(f"{args.out}/config.yml", run_config)
     return run_dagger(args.env, cfg, args.out, demos, obs_space, act_space, seed=args.seed,
                       resume=args.resume, progress=not args.no_progress)

@@ -1,23 +1,29 @@
 """Pluggable execution backends: ``imap(fn, items)`` yields ``fn(item)`` as each one finishes.
 
-* ``local`` (default): ``workers`` processes from a ``forkserver`` (or ``spawn``) context, safe
-  with torch; one worker runs in this process. Workers use one BLAS/OpenMP thread each.
-* ``ray`` (optional extra ``pip install epsilon-gym[ray]``): one Ray task per item, on the
-  cluster at ``RAY_ADDRESS`` or a local one. ``ray`` is imported only when this backend is used.
-
-Records are the same whatever the backend: each episode is deterministic in its seed and the
-reports sort episodes before aggregating.
+* ``local`` (default): ``workers`` processes (``forkserver`` or ``spawn``), one BLAS thread each;
+  ``workers <= 1`` runs in this process. A dead worker is detected and its items rerun once.
+* ``ray`` (optional extra ``pip install epsilon-gym[ray]``): one Ray task per item.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
-from collections.abc import Callable, Iterator, Sequence
+import signal
+import threading
+from collections import deque
+from collections.abc import Callable, Generator, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 BACKENDS = ("local", "ray")
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+class WorkerDied(RuntimeError):
+    """A worker process died (SIGKILL, the out-of-memory killer) running the same item twice."""
 
 
 def _init_worker() -> None:
@@ -25,21 +31,84 @@ def _init_worker() -> None:
         os.environ.setdefault(var, "1")
 
 
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into ``KeyboardInterrupt`` while the body runs (main thread only), so the
+    cleanup that stops worker processes runs on ``kill`` too."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and terminate the worker processes still alive."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+
+
+def _run_pool(fn: Callable[[Any], Any], queue: deque, workers: int,
+              ctx) -> Generator[Any, None, list]:
+    """Yield ``fn(item)`` for the items of ``queue`` (at most ``workers`` in flight) in a fresh
+    pool. Returns ``[]``, or the items in flight when a worker died (the pool is then gone)."""
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker)
+    running: dict[Future, Any] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                item = queue.popleft()
+                running[pool.submit(fn, item)] = item
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            broken = []
+            for fut in done:
+                item = running.pop(fut)
+                if isinstance(fut.exception(), BrokenProcessPool):
+                    broken.append(item)
+                else:
+                    yield fut.result()
+            if broken:
+                return broken + list(running.values())
+        return []
+    finally:
+        _stop(pool)
+
+
 class LocalBackend:
-    """Local processes (``workers`` <= 1: in this process)."""
+    """Local processes (``workers`` <= 1: in this process). When a worker dies, the items it
+    may have been running are rerun once, each alone in a fresh process; an item that kills
+    its worker twice raises ``WorkerDied`` naming it (``describe(item)``)."""
 
     def __init__(self, workers: int | None = None):
         self.workers = max(1, int(workers or os.cpu_count() or 1))
 
-    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any],
+             describe: Callable[[Any], str] = repr) -> Iterator[Any]:
         if self.workers == 1 or len(items) <= 1:
             for item in items:
                 yield fn(item)
             return
         methods = mp.get_all_start_methods()
         ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
-        with ctx.Pool(min(self.workers, len(items)), initializer=_init_worker) as pool:
-            yield from pool.imap_unordered(fn, items, chunksize=1)
+        queue = deque(items)
+        while queue:
+            suspects = yield from _run_pool(fn, queue, min(self.workers, len(queue)), ctx)
+            for item in suspects:
+                if (yield from _run_pool(fn, deque([item]), 1, ctx)):
+                    raise WorkerDied(f"a worker process died twice (killed: out of memory, or "
+                                     f"a signal) while running {describe(item)}")
 
 
 class RayBackend:
@@ -61,7 +130,8 @@ class RayBackend:
                 kwargs["num_cpus"] = int(workers)
             ray.init(**kwargs)
 
-    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any],
+             describe: Callable[[Any], str] = repr) -> Iterator[Any]:
         ray = self.ray
         remote = ray.remote(num_cpus=1)(fn)
         pending = [remote.remote(item) for item in items]

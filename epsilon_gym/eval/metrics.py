@@ -1,37 +1,9 @@
 """Per-episode driving metrics and the driving score, computed from the env's per-step ``info``.
 
-Input: the list of ``info`` dicts of one episode (``infos[0]`` from ``reset``, ``infos[i]`` after
-step ``i``; keys ``epsilon_gym.envs.info_keys.INFO_KEYS``, SI units), whether it ended
-``terminated`` or ``truncated``, and the wall-clock time of each ``agent.act`` call [s]. Step
-``i`` lasts ``dt_i = time_i - time_{i-1}`` [s]; per-step quantities are averaged with ``dt``
-weights.
-
-Driving score (nuPlan closed-loop-score style, one episode, in [0, 1])::
-
-    score = no_collision * no_offroad * (5*progress + 5*ttc + 4*speed + 2*comfort) / 16
-
-Multipliers (hard failures, as the issue asks):
-  * ``no_collision``: 0 if the ego collided at all during the episode (at fault or not; nuPlan
-    would give 0.5/1 to not-at-fault hits, the issue's rule is stricter), else 1.
-  * ``no_offroad``: 0 if the ego's centre ever left every lane, else 1.
-
-Weighted terms (nuPlan's weights 5, 5, 4, 2):
-  * ``progress`` = min(1, max(progress, 0.1 m) / max(reference, 0.1 m)) with the expert-free
-    reference ``reference = sum_i speed_limit_i * dt_i`` (the distance driven at the speed limit
-    over the episode's duration). It needs no other agent, so an episode's score does not depend
-    on which agents are compared; dense traffic lowers it for every agent alike.
-  * ``ttc`` = 1 if the episode's minimum time-to-collision to the ego-lane leader is >= 0.95 s,
-    else 0 (nuPlan's ``time_to_collision_within_bound``).
-  * ``speed`` = max(0, 1 - mean_i(max(0, v_i - limit_i)) / 2.23 m/s) (nuPlan's
-    ``speed_limit_compliance``: mean over-speed relative to its 2.23 m/s threshold).
-  * ``comfort`` = the dt-weighted fraction of steps within nuPlan's comfort bounds: longitudinal
-    acceleration in [-4.05, 2.40] m/s^2, |lateral acceleration| <= 4.89 m/s^2 and max
-    |longitudinal jerk| <= 4.13 m/s^3. (nuPlan's term is binary over the whole scenario; with a
-    discrete-action simulator a single jerky tick would zero it, so the fraction is used. It
-    equals nuPlan's value, 1, on a fully comfortable episode.)
-
-nuPlan's ``ego_is_making_progress`` multiplier is left out: with a speed-limit reference instead of
-an expert's, slow but legitimate traffic (stop-and-go) would trip it.
+``infos[0]`` is the reset info, ``infos[i]`` the info after step ``i`` (SI units); per-step
+quantities are weighted by the step's duration [s]. Score (nuPlan style, in [0, 1]):
+``no_collision * no_offroad * (5*progress + 5*ttc + 4*speed + 2*comfort) / 16``; each term's
+definition and its departures from nuPlan: docs/design/eval.md.
 """
 
 from __future__ import annotations

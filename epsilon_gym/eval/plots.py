@@ -9,7 +9,7 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from .store import atomic_write
+from ..atomic import write_bytes
 
 BAR_METRICS = (
     ("driving_score", "driving score"), ("success_rate", "success rate"),
@@ -27,7 +27,7 @@ def _short(env_id: str) -> str:
 def _save(fig, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    atomic_write(path, buf.getvalue())
+    write_bytes(path, buf.getvalue())
 
 
 def _err(m: dict) -> tuple[float, float]:
@@ -58,7 +58,7 @@ def write_plots(summary: dict, out_dir: str | Path) -> list[Path]:
     nrows = (len(BAR_METRICS) + 1) // ncols
     fig, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 2.6 * nrows), squeeze=False)
     width = 0.8 / max(1, len(agents))
-    for ax, (name, title) in zip(axes.flat, BAR_METRICS):
+    for ax, (name, title) in zip(axes.flat, BAR_METRICS, strict=False):
         for j, agent in enumerate(agents):
             xs, ys, errs = [], [], ([], [])
             for i, scen in enumerate(scenarios):

@@ -1,14 +1,8 @@
 """Aggregate ``episodes.jsonl`` into ``summary.json``, ``leaderboard.md`` and ``leaderboard.csv``.
 
-Everything is recomputed from the stored episodes, sorted by seed before any resampling, so a
-resumed run yields the same summary as an uninterrupted one (the wall-clock metrics in
-``TIMING_METRICS`` excepted: they are measured, not simulated).
-
-Groups are (agent, env_id, config_hash). For each group and metric: the mean over episodes and
-its 95 % percentile-bootstrap CI; for the driving score also the IQM and its CI
-(``driving_score_iqm``). An agent evaluated on several scenarios also gets an ``env_id: "all"``
-row: per-metric means over its scenarios (each scenario weighs the same, as nuPlan's final score)
-and the IQM over all its episodes, both with rliable's stratified bootstrap CIs.
+Recomputed from the stored episodes, sorted by seed, so a resumed run gives the same summary.
+Groups are (agent, env_id, config_hash): means with 95 % bootstrap CIs, the driving score's IQM,
+and an ``env_id: "all"`` row per agent (stratified bootstrap). See docs/design/eval.md.
 """
 
 from __future__ import annotations
@@ -21,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_text
 from . import stats
-from .store import EpisodeStore, atomic_write, to_json_value
+from .store import EpisodeStore, to_json_value
 
 ALL = "all"
 RATE_METRICS = {"success": "success_rate", "collision": "collision_rate",
@@ -60,9 +55,11 @@ def _group_metrics(groups: list[list[dict]], reps: int, seed: int) -> dict:
     combine = "mean" if len(groups) > 1 else "pool"
     out = {}
     for key, name in RATE_METRICS.items():
-        out[name] = _estimate([_values(g, key) for g in groups], stats.mean_stat, combine, reps, seed)
+        out[name] = _estimate([_values(g, key) for g in groups], stats.mean_stat, combine, reps,
+                              seed)
     for key in VALUE_METRICS:
-        out[key] = _estimate([_values(g, key) for g in groups], stats.mean_stat, combine, reps, seed)
+        out[key] = _estimate([_values(g, key) for g in groups], stats.mean_stat, combine, reps,
+                             seed)
     out["driving_score_iqm"] = _estimate([_values(g, "driving_score") for g in groups],
                                          stats.iqm_stat, "pool", reps, seed)
     return out
@@ -168,9 +165,9 @@ def write_reports(out_dir: str | Path, reps: int = stats.DEFAULT_REPS,
     if not records:
         raise ValueError(f"no episodes in {out / 'episodes.jsonl'}")
     summary = summarize(records, reps, seed)
-    atomic_write(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    atomic_write(out / "leaderboard.md", leaderboard_markdown(summary))
-    atomic_write(out / "leaderboard.csv", leaderboard_csv(summary))
+    write_text(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    write_text(out / "leaderboard.md", leaderboard_markdown(summary))
+    write_text(out / "leaderboard.csv", leaderboard_csv(summary))
     if plots:
         from .plots import write_plots
 

@@ -1,33 +1,26 @@
 """Run agents on env ids for lists of seeds and stream one record per episode to disk.
 
-Each episode is independent and deterministic in its seed, whatever the worker count or order:
-a fresh env (``gym.make``) and agent are built for it, then ``env.reset(seed=seed)``,
-``env.action_space.seed(seed)``, ``agent.reset(env, seed=seed)``, and Python's, numpy's (and
-torch's, if loaded) global RNGs are seeded with ``seed``. Only ``sb3:`` agents are cached per
-process (model loading dominates their cost; SB3 policies are stateless between episodes).
-Each ``agent.act`` call that plans is timed (wall clock) for the decision-latency metrics (calls
-that only track a stored plan, ``last_info["replanned"] is False``, are left out).
+Each episode is a fresh env and agent driven by ``agents.episode.run_episode``, so it is
+deterministic in its seed whatever the worker count or order (only ``sb3:`` agents are cached
+per process). Decision latency counts the ``act`` calls that planned. See docs/design/eval.md.
 """
 
 from __future__ import annotations
 
 import importlib
 import json
-import random
-import sys
 import time
 import traceback
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from ..agents.base import planned_this_step, with_agent_config
+from ..agents.base import with_agent_config
+from ..agents.episode import Episode, Step, make_env, run_episode
+from ..atomic import writable_dir
 from .metrics import episode_metrics
 from .store import EpisodeStore, Key, canonical_config, config_hash, file_sha1, record_key
 
-MAX_STEPS = 100_000  # safety cap on steps per episode
 _DROP_INFO = ("action", "rewards")  # info entries the metrics do not need
 _AGENT_CACHE: dict[str, object] = {}
 
@@ -54,6 +47,11 @@ class EpisodeSpec:
     @property
     def config(self) -> dict:
         return json.loads(self.config_json)
+
+    def describe(self) -> str:
+        """The episode in words, for error messages."""
+        return (f"agent={self.agent!r} env={self.env_id!r} seed={self.seed} "
+                f"config={self.config_json}")
 
     @property
     def key(self) -> Key:
@@ -117,13 +115,6 @@ def import_plugins(modules: Sequence[str]) -> None:
         importlib.import_module(m)
 
 
-def _seed_globals(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
-    if "torch" in sys.modules:
-        sys.modules["torch"].manual_seed(seed)
-
-
 def _get_agent(name: str):
     from ..agents import make_agent
 
@@ -134,67 +125,64 @@ def _get_agent(name: str):
     return _AGENT_CACHE[name]
 
 
-def make_env(env_id: str, config: dict, render_mode: str | None = None):
-    """``gym.make(env_id, config=config, render_mode=...)`` (no ``config`` kwarg when empty)."""
-    import gymnasium as gym
-
-    kwargs = {"render_mode": render_mode} if render_mode else {}
-    if config:
-        kwargs["config"] = config
-    return gym.make(env_id, **kwargs)
-
-
 def _info(info: dict) -> dict:
     return {k: v for k, v in info.items() if k not in _DROP_INFO}
+
+
+class _Recorder:
+    """``run_episode`` hooks keeping the infos the metrics need and, if asked, the frames."""
+
+    def __init__(self, env, agent, video: bool):
+        self.env, self.agent, self.video = env, agent, video
+        self.infos: list[dict] = []
+        self.frames: list = []
+
+    def on_reset(self, obs, info: dict) -> None:
+        self._keep(info)
+
+    def on_step(self, step: Step) -> None:
+        self._keep(step.info)
+
+    def _keep(self, info: dict) -> None:
+        self.infos.append(_info(info))
+        if self.video:
+            from .video import capture_frame
+
+            self.frames.append(capture_frame(self.env, self.agent))
+
+
+def _play(spec: EpisodeSpec) -> tuple[Episode, _Recorder]:
+    """One episode of ``spec`` through the one episode loop; the env is closed after it."""
+    recording = spec.video_path is not None
+    agent = _get_agent(spec.agent)
+    env = make_env(spec.env_id, with_agent_config(agent, spec.config),
+                   "rgb_array" if recording else None)
+    rec = _Recorder(env, agent, recording)
+    try:
+        ep = run_episode(env, agent, spec.seed, on_reset=rec.on_reset, on_step=rec.on_step)
+        if recording:
+            from .video import write_video
+
+            write_video(spec.video_path, rec.frames, fps=_fps(env, rec.infos))
+    finally:
+        env.close()
+    return ep, rec
 
 
 def _run(spec: EpisodeSpec) -> dict:
     import_plugins(spec.imports)
     import epsilon_gym
 
-    _seed_globals(spec.seed)
-    recording = spec.video_path is not None
-    agent = _get_agent(spec.agent)
-    env = make_env(spec.env_id, with_agent_config(agent, spec.config), "rgb_array" if recording else None)
-    frames: list = []
     start = time.perf_counter()
-    try:
-        obs, info = env.reset(seed=spec.seed)
-        env.action_space.seed(spec.seed)
-        agent.reset(env, seed=spec.seed)
-        infos, latencies, ret, steps = [_info(info)], [], 0.0, 0
-        if recording:
-            from .video import capture_frame
-
-            frames.append(capture_frame(env, agent))
-        terminated = truncated = False
-        while not (terminated or truncated):
-            if steps >= MAX_STEPS:
-                raise RuntimeError(f"episode exceeded {MAX_STEPS} steps without ending")
-            t = time.perf_counter()
-            action = agent.act(obs, info)
-            steps += 1
-            if planned_this_step(agent):
-                latencies.append(time.perf_counter() - t)
-            obs, reward, terminated, truncated, info = env.step(action)
-            ret += float(reward)
-            infos.append(_info(info))
-            if recording:
-                frames.append(capture_frame(env, agent))
-        if recording:
-            from .video import write_video
-
-            write_video(spec.video_path, frames, fps=_fps(env, infos))
-    finally:
-        env.close()
+    ep, rec = _play(spec)
     record = {
         "agent": spec.agent, "env_id": spec.env_id, "seed": int(spec.seed),
         "config_hash": config_hash(spec.config), "config": spec.config,
         "fingerprint": spec.fingerprint, "package_version": epsilon_gym.__version__,
-        "return": ret, "wall_time_s": time.perf_counter() - start,
+        "return": ep.episode_return, "wall_time_s": time.perf_counter() - start,
     }
-    record.update(episode_metrics(infos, terminated, truncated, latencies))
-    if recording:
+    record.update(episode_metrics(rec.infos, ep.terminated, ep.truncated, ep.latencies))
+    if spec.video_path is not None:
         record["video"] = Path(spec.video_path).name
     return record
 
@@ -206,35 +194,33 @@ def _fps(env, infos: list[dict]) -> float:
     return float(env.metadata.get("render_fps") or 4)
 
 
-def run_episode(spec: EpisodeSpec) -> dict:
+def run_spec(spec: EpisodeSpec) -> dict:
     """Run one episode and return its record (key fields, metrics, return, wall time)."""
     try:
         return _run(spec)
     except Exception as exc:  # re-raised with the episode and traceback (worker-safe)
-        raise EpisodeError(f"episode failed: agent={spec.agent!r} env={spec.env_id!r} "
-                           f"seed={spec.seed} config={spec.config_json}: {exc!r}\n"
+        raise EpisodeError(f"episode failed: {spec.describe()}: {exc!r}\n"
                            f"{traceback.format_exc()}") from None
 
 
 def prepare_out_dir(out_dir: str | Path, resume: bool) -> EpisodeStore:
     """Create ``out_dir``; refuse a non-empty one unless ``resume``. Returns its store."""
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out} exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not resume:
         raise ValueError(f"output directory {out} is not empty; pass --resume to continue the "
                          "run stored there, or choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    return EpisodeStore(out)
+    return EpisodeStore(writable_dir(out))
 
 
 def run_specs(specs: Sequence[EpisodeSpec], store: EpisodeStore, backend=None,
               progress: bool = True) -> int:
     """Run the specs whose key is not in ``store`` yet, appending each record as it finishes.
-    Returns the number of episodes run now. ``backend``: see ``backends.make_backend``."""
+    Returns the number of episodes run now. ``backend``: see ``backends.make_backend``. A
+    worker that dies twice on one episode raises ``EpisodeError`` naming it; SIGTERM stops the
+    workers and raises ``KeyboardInterrupt``."""
     from tqdm import tqdm
 
-    from .backends import LocalBackend
+    from .backends import LocalBackend, WorkerDied, sigterm_as_interrupt
 
     backend = backend or LocalBackend(1)
     done = {record_key(r) for r in store.load(repair=True)}
@@ -243,12 +229,15 @@ def run_specs(specs: Sequence[EpisodeSpec], store: EpisodeStore, backend=None,
                disable=not progress, desc="evaluate", dynamic_ncols=True)
     n = 0
     try:
-        for record in backend.imap(run_episode, pending):
-            store.append(record)
-            n += 1
-            bar.update()
-            bar.set_postfix_str(f"{record['agent']} {record['env_id']} seed {record['seed']}",
-                                refresh=False)
+        with sigterm_as_interrupt():
+            for record in backend.imap(run_spec, pending, describe=EpisodeSpec.describe):
+                store.append(record)
+                n += 1
+                bar.update()
+                bar.set_postfix_str(f"{record['agent']} {record['env_id']} seed "
+                                    f"{record['seed']}", refresh=False)
+    except WorkerDied as exc:
+        raise EpisodeError(f"episode failed: {exc}") from None
     finally:
         bar.close()
         store.close()

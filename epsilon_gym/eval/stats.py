@@ -1,13 +1,7 @@
-"""Interval estimates in rliable's conventions, without depending on rliable.
-
-* ``iqm``: interquartile mean, ``scipy.stats.trim_mean(x, 0.25)`` (drop ``int(0.25 n)`` values
-  from each end of the sorted sample, average the rest), as ``rliable.metrics.aggregate_iqm``.
-* ``bootstrap_ci``: percentile bootstrap 95 % confidence interval of a statistic over episodes.
-* ``stratified_bootstrap_ci``: rliable's stratified bootstrap over several tasks (scenarios):
-  each task's episodes are resampled within that task, so every replicate keeps the task mix.
-
-Every resampling uses ``numpy.random.default_rng(seed)``, so results are reproducible. NaNs are
-dropped before estimating; an empty sample gives NaN.
+"""Interval estimates in rliable's conventions, without depending on rliable: ``iqm``,
+``bootstrap_ci`` (percentile bootstrap, 95 %) and ``stratified_bootstrap_ci`` (resampling
+within each task). Every resampling uses ``numpy.random.default_rng(seed)``; NaNs are dropped
+and an empty sample gives NaN. See docs/design/eval.md.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
-"""``episodes.jsonl``: one JSON line per finished episode, appended, flushed and fsynced as each
-episode ends, so a killed run loses at most the line being written.
+"""``episodes.jsonl``: one JSON line per finished episode, appended, flushed and fsynced.
 
-An episode's key is ``(agent, env_id, seed, config_hash, fingerprint)``; the fingerprint covers
-what the name and the overrides do not (the env's effective config, defaults included, and an
-``sb3:`` model file's content), so a resumed run re-runs episodes recorded with other defaults or
-another model at the same path. Loading keeps the first record of each key and drops a truncated
-last line, so a resumed run never counts an episode twice. Also holds
-the atomic file writer (tmp file + ``os.replace``) used for every other output.
+An episode's key is ``(agent, env_id, seed, config_hash, fingerprint)`` (the fingerprint: the
+effective env config and an ``sb3:`` model file's content). Loading keeps the first record of
+each key and drops a truncated last line. See docs/design/eval.md.
 """
 
 from __future__ import annotations
@@ -17,6 +13,8 @@ import math
 import os
 from collections.abc import Iterable
 from pathlib import Path
+
+from ..atomic import append_line, write_text
 
 EPISODES_FILE = "episodes.jsonl"
 Key = tuple[str, str, int, str, str]
@@ -33,6 +31,7 @@ def config_hash(config: dict) -> str:
 
 
 def record_key(record: dict) -> Key:
+    """The key of a stored record (see the module docstring)."""
     return (record["agent"], record["env_id"], int(record["seed"]), record["config_hash"],
             record.get("fingerprint", ""))
 
@@ -57,17 +56,6 @@ def to_json_value(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
-
-
-def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data.encode() if isinstance(data, str) else data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 class EpisodeStore:
@@ -98,7 +86,7 @@ class EpisodeStore:
                 seen.add(key)
                 records.append(rec)
         if repair and (bad or (text and not text.endswith("\n"))):
-            atomic_write(self.path, "".join(json.dumps(r) + "\n" for r in records))
+            write_text(self.path, "".join(json.dumps(r) + "\n" for r in records))
         return records
 
     def append(self, record: dict) -> None:
@@ -106,9 +94,7 @@ class EpisodeStore:
         if self._file is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "a")
-        self._file.write(json.dumps(to_json_value(record), allow_nan=False) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        append_line(self._file, json.dumps(to_json_value(record), allow_nan=False))
 
     def extend(self, records: Iterable[dict]) -> None:
         for r in records:

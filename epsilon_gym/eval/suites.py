@@ -29,25 +29,33 @@ class Suite:
     scenarios: tuple[Scenario, ...]
 
 
+MAX_SEEDS = 100_000  # seeds one spec may name (each seed is one episode per agent and scenario)
+
+
+def _seed_range(part: str, text: str) -> range:
+    try:
+        lo, _, hi = part.partition("-")
+        lo_i, hi_i = int(lo), int(hi) if hi else int(lo)
+        if lo_i < 0 or hi_i < lo_i:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"bad seed spec {part!r} in {text!r}; use non-negative seeds like "
+                         "1000-1049 or 3,7,9") from None
+    return range(lo_i, hi_i + 1)
+
+
 def parse_seeds(text: str) -> list[int]:
     """``"1000-1049"`` (inclusive), ``"3,7,9"`` or a mix (``"0-4,10"``) -> seeds, in order,
-    without duplicates."""
-    seeds: list[int] = []
-    for part in str(text).replace(" ", "").split(","):
-        if not part:
-            continue
-        try:
-            lo, _, hi = part.partition("-")
-            lo_i, hi_i = int(lo), int(hi) if hi else int(lo)
-            if lo_i < 0 or hi_i < lo_i:
-                raise ValueError
-        except ValueError:
-            raise ValueError(f"bad seed spec {part!r} in {text!r}; use non-negative seeds like "
-                             "1000-1049 or 3,7,9") from None
-        seeds.extend(range(lo_i, hi_i + 1))
-    if not seeds:
+    without duplicates. More than ``MAX_SEEDS`` seeds raise ``ValueError`` before any list of
+    them is built."""
+    ranges = [_seed_range(p, text) for p in str(text).replace(" ", "").split(",") if p]
+    if not ranges:
         raise ValueError(f"no seeds in {text!r}; use e.g. 1000-1049 or 3,7,9")
-    return list(dict.fromkeys(seeds))
+    total = sum(len(r) for r in ranges)
+    if total > MAX_SEEDS:
+        raise ValueError(f"seed spec {text!r} names {total} seeds; at most {MAX_SEEDS} are "
+                         "allowed in one run (split it into several runs)")
+    return list(dict.fromkeys(s for r in ranges for s in r))
 
 
 def _suite_files() -> dict[str, object]:
@@ -66,6 +74,7 @@ def load_suite(name: str) -> Suite:
     if name not in files:
         raise ValueError(f"unknown suite {name!r}; available: {', '.join(sorted(files))}")
     data = json.loads(files[name].read_text())
-    scenarios = tuple(Scenario(s["env_id"], tuple(parse_seeds(s["seeds"])), dict(s.get("config", {})))
+    scenarios = tuple(Scenario(s["env_id"], tuple(parse_seeds(s["seeds"])),
+                               dict(s.get("config", {})))
                       for s in data["scenarios"])
     return Suite(data.get("name", name), data.get("description", ""), scenarios)

@@ -1,11 +1,8 @@
 """Behaviour cloning on a stable-baselines3 ``ActorCriticPolicy``, saved as a PPO model.
 
-Loss: mean negative log-likelihood of the expert's actions under the policy's action
-distribution (categorical for ``Discrete``, diagonal Gaussian for ``Box``), minus
-``ent_weight`` x entropy, with optional L2 weight decay. The validation split is by episode
-(so no episode's states leak into both sides); training stops when the validation loss has
-not improved for ``patience`` epochs and the best epoch's weights are kept. Because the policy
-is a PPO policy, ``PPO.load(model.zip)`` works and ``train ppo --init-from`` fine-tunes it.
+Loss: negative log-likelihood of the expert's actions minus ``ent_weight`` x entropy; the
+validation split is by episode, with early stopping on it (``patience``). ``PPO.load`` reads
+the result and ``train ppo --init-from`` fine-tunes it. See docs/design/train.md.
 """
 
 from __future__ import annotations
@@ -146,7 +143,8 @@ def train_bc(model, demos: Demonstrations, cfg: dict, seed: int = 0,
         row.update({f"{prefix}_{k}": v for k, v in fit.items()})
         history.append(row)
         policy.set_training_mode(True)
-        bar.set_postfix({k: f"{v:.4f}" for k, v in row.items() if k.startswith(("train_loss", prefix))})
+        bar.set_postfix({k: f"{v:.4f}" for k, v in row.items()
+                         if k.startswith(("train_loss", prefix))})
         if fit["loss"] < best - 1e-6:
             best, since_best = fit["loss"], 0
             best_state = copy.deepcopy(policy.state_dict())
@@ -212,7 +210,8 @@ def run_bc(env_id: str, cfg: dict, dataset: str, out: str, seed: int = 0,
     model = make_policy_model(obs_space, act_space, cfg, seed)
     history = train_bc(model, demos, cfg, seed=seed, progress=progress)
     wall = time.perf_counter() - start
-    save_model(model, out_dir / "model.zip", {"algo": "ppo", "env_id": env_id, "env_config": env_config,
+    save_model(model, out_dir / "model.zip", {"algo": "ppo", "env_id": env_id,
+                                              "env_config": env_config,
                                               "trained_by": "bc", "episodes": demos.episodes,
                                               "expert_labels": len(demos)})
     write_json(out_dir / "bc_history.json", history)

@@ -4,11 +4,13 @@ freezing the actor for the first steps of a BC -> PPO hand-off."""
 from __future__ import annotations
 
 import json
-import os
 import re
+import warnings
 from pathlib import Path
 
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+from ..atomic import append_line, atomic_path, write_text
 
 CHECKPOINT_RE = re.compile(r"^model_(\d+)_steps\.zip$")
 
@@ -36,9 +38,9 @@ class TqdmCallback(BaseCallback):
 
 
 class AtomicCheckpointCallback(CheckpointCallback):
-    """``CheckpointCallback`` whose files appear only complete (temp file + ``os.replace``);
-    keeps the newest ``keep`` checkpoints (all if ``keep <= 0``). Off-policy replay buffers are saved before the model
-    zip, so a model zip always has its buffer."""
+    """``CheckpointCallback`` whose files appear only complete (``atomic.atomic_path``); keeps
+    the newest ``keep`` checkpoints (all if ``keep <= 0``). Off-policy replay buffers are saved
+    before the model zip, so a model zip always has its buffer."""
 
     def __init__(self, save_freq: int, save_path: str, keep: int = 3) -> None:
         super().__init__(save_freq, save_path, name_prefix="model", save_replay_buffer=True)
@@ -54,17 +56,13 @@ class AtomicCheckpointCallback(CheckpointCallback):
 def save_checkpoint(model, folder: str | Path) -> Path:
     """Write ``folder/model_<steps>_steps.zip`` (and the replay buffer first, if any)."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     n = model.num_timesteps
     if getattr(model, "replay_buffer", None) is not None:
-        buf = folder / f"model_replay_buffer_{n}_steps.pkl"
-        tmp = folder / f".buf_{n}.{os.getpid()}.tmp.pkl"
-        model.save_replay_buffer(tmp)
-        os.replace(tmp, buf)
+        with atomic_path(folder / f"model_replay_buffer_{n}_steps.pkl") as tmp:
+            model.save_replay_buffer(tmp)
     final = folder / f"model_{n}_steps.zip"
-    tmp = folder / f".model_{n}.{os.getpid()}.tmp.zip"
-    model.save(tmp)
-    os.replace(tmp, final)
+    with atomic_path(final) as tmp:
+        model.save(tmp)
     return final
 
 
@@ -90,7 +88,7 @@ def prune_checkpoints(folder: str | Path, keep: int) -> None:
 
 class EpisodeLogCallback(BaseCallback):
     """Appends one JSON line per finished episode (timesteps, return, length, success) to
-    ``path``; ``success`` = truncated by the time limit without a crash."""
+    ``path``, flushed and fsynced; ``success`` = truncated by the time limit without a crash."""
 
     def __init__(self, path: str | Path) -> None:
         super().__init__()
@@ -102,15 +100,14 @@ class EpisodeLogCallback(BaseCallback):
         self.file = open(self.path, "a")
 
     def _on_step(self) -> bool:
-        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+        for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
             if done and "episode" in info:
                 ep = info["episode"]
                 row = {"timesteps": int(self.num_timesteps), "return": float(ep["r"]),
                        "length": int(ep["l"]),
                        "success": bool(info.get("TimeLimit.truncated", False)
                                        and not info.get("crashed", False))}
-                self.file.write(json.dumps(row) + "\n")
-        self.file.flush()
+                append_line(self.file, json.dumps(row))
         return True
 
     def _on_training_end(self) -> None:
@@ -118,16 +115,28 @@ class EpisodeLogCallback(BaseCallback):
             self.file.close()
 
 
+def _log_steps(line: str) -> int | None:
+    """The ``timesteps`` of one log line; None if it is not a complete record."""
+    try:
+        return int(json.loads(line)["timesteps"])
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
 def truncate_episode_log(path: str | Path, max_timesteps: int) -> None:
-    """Drop log lines after ``max_timesteps`` (the checkpoint a resumed run restarts from)."""
+    """Drop log lines after ``max_timesteps`` (the checkpoint a resumed run restarts from) and
+    lines that are not complete records (a kill mid-write), with a warning naming the file."""
     p = Path(path)
     if not p.is_file():
         return
-    keep = [ln for ln in p.read_text().splitlines()
-            if ln.strip() and json.loads(ln)["timesteps"] <= max_timesteps]
-    from .common import atomic_write_text
-
-    atomic_write_text(p, "".join(ln + "\n" for ln in keep))
+    lines = [ln for ln in p.read_text().splitlines() if ln.strip()]
+    steps = [_log_steps(ln) for ln in lines]
+    bad = sum(s is None for s in steps)
+    if bad:
+        warnings.warn(f"{p}: dropped {bad} unreadable line(s) (an interrupted write)",
+                      stacklevel=2)
+    keep = [ln for ln, s in zip(lines, steps, strict=True) if s is not None and s <= max_timesteps]
+    write_text(p, "".join(ln + "\n" for ln in keep))
 
 
 class FreezePolicyCallback(BaseCallback):

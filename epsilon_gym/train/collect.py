@@ -1,22 +1,9 @@
 """Roll an expert out and record a Minari dataset, in parallel chunks that survive interruption.
 
-Layout under the output root ``OUT`` (a ``MINARI_DATASETS_PATH``-style root)::
-
-    OUT/<dataset_id>/data/...                  the finished Minari dataset
-    OUT/.epsilon_gym_collect/<name>/           work dir while collecting (hidden from Minari)
-        manifest.json                          what is being collected (checked on --resume)
-        chunk-00000/data/...                   finished chunks: Minari datasets of
-        chunk-00001/data/...                   episodes [k*chunk_size, (k+1)*chunk_size)
-
-Episode ``i`` is reset with seed ``seed + i`` (env, expert and the global RNGs), so a dataset is
-reproducible whatever the worker count or interruptions. A chunk is recorded in a private
-temporary directory and renamed into place when complete; on ``--resume`` finished chunks are
-kept and the missing ones are recorded. Once all chunks exist they are combined into
-``OUT/<dataset_id>`` (also via a temporary directory and a rename) and the work dir is removed.
-
-Load the result with ``load_demonstrations(OUT)`` or with Minari itself::
-
-    MINARI_DATASETS_PATH=OUT python -c "import minari; print(minari.load_dataset('<dataset_id>'))"
+Episode ``i`` is reset with seed ``seed + i`` and driven by ``agents.episode.run_episode``; chunk
+``k`` (episodes ``[k*chunk_size, (k+1)*chunk_size)``) is a Minari dataset in a hidden work dir,
+moved into place when complete; ``resume`` keeps the finished chunks that hold exactly the
+seeds asked for. Layout, resume rules and loading: docs/design/train.md.
 """
 
 from __future__ import annotations
@@ -24,21 +11,21 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import random
 import shutil
 import time
 import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
-
+from ..agents.episode import run_episode
+from ..atomic import move_into_place, writable_dir
 from .common import make_env, write_json
 
 WORK_DIR = ".epsilon_gym_collect"
-MAX_STEPS = 100_000
+MANIFEST = "manifest.json"
 # The flat numeric subset of envs/info_keys.INFO_KEYS recorded per step (``action`` is None at
 # reset and ``rewards`` is a dict, so both are left out; the reward terms are flattened).
 RECORDED_INFO_KEYS = (
@@ -74,15 +61,20 @@ class CollectSpec:
         parse_dataset_id(self.dataset_id)  # ValueError on a malformed id
 
     def identity(self) -> dict:
-        """The fields a resumed run must share with the interrupted one."""
+        """The fields a resumed run must share with the interrupted one (``episodes`` may
+        change: a kept chunk must hold exactly the seeds the new plan gives it)."""
         d = asdict(self)
         d.pop("episodes")
         return d
 
     def chunks(self) -> list[tuple[int, int, int]]:
         """(chunk index, first episode, end episode) covering ``episodes``."""
-        n = self.episodes
-        return [(k, s, min(s + self.chunk_size, n)) for k, s in enumerate(range(0, n, self.chunk_size))]
+        n, size = self.episodes, self.chunk_size
+        return [(k, s, min(s + size, n)) for k, s in enumerate(range(0, n, size))]
+
+    def seeds(self, start: int, stop: int) -> list[int]:
+        """The reset seeds of episodes ``[start, stop)``."""
+        return [self.seed + i for i in range(start, stop)]
 
 
 def default_dataset_id(env_id: str, agent: str) -> str:
@@ -128,16 +120,16 @@ def _metadata(spec: CollectSpec) -> dict:
     return {
         "algorithm_name": spec.agent,
         "author": {"epsilon-gym"},
-        "code_permalink": "https://github.com/epsilon-gym/epsilon-gym (epsilon_gym/train/collect.py)",
+        "code_permalink": ("https://github.com/epsilon-gym/epsilon-gym "
+                           "(epsilon_gym/train/collect.py)"),
         "description": (f"{spec.agent} rolled out on {spec.env_id}; episode i reset with seed "
                         f"{spec.seed} + i; env config {json.dumps(spec.env_config)}; infos: "
                         f"{', '.join(RECORDED_INFO_KEYS)} and reward_<term>."),
     }
 
 
-def _seed_globals(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)
+def _chunk_dir(work: Path, index: int) -> Path:
+    return work / f"chunk-{index:05d}"
 
 
 def record_chunk(spec: CollectSpec, index: int, start: int, stop: int, work: Path,
@@ -147,7 +139,7 @@ def record_chunk(spec: CollectSpec, index: int, start: int, stop: int, work: Pat
 
     from ..agents import make_agent
 
-    final = work / f"chunk-{index:05d}"
+    final = _chunk_dir(work, index)
     tmp_root = work / f".tmp-{index:05d}-{os.getpid()}"
     shutil.rmtree(tmp_root, ignore_errors=True)
     tmp_root.mkdir(parents=True)
@@ -158,26 +150,36 @@ def record_chunk(spec: CollectSpec, index: int, start: int, stop: int, work: Pat
             collector = minari.DataCollector(env, step_data_callback=_step_callback_class(),
                                              record_infos=True)
             agent = make_agent(spec.agent)
-            for i in range(start, stop):
-                seed = spec.seed + i
-                _seed_globals(seed)
-                obs, info = collector.reset(seed=seed)
-                collector.action_space.seed(seed)
-                agent.reset(collector, seed=seed)
-                for _ in range(MAX_STEPS):
-                    obs, _, terminated, truncated, info = collector.step(agent.act(obs, info))
-                    if terminated or truncated:
-                        break
-                else:
-                    raise RuntimeError(f"episode with seed {seed} exceeded {MAX_STEPS} steps")
+            for seed in spec.seeds(start, stop):
+                run_episode(collector, agent, seed)
                 if on_episode is not None:
                     on_episode(1)
             collector.create_dataset("chunk-v0", **_metadata(spec))
             collector.close()
-        os.replace(tmp_root / "chunk-v0", final)
+        shutil.rmtree(final, ignore_errors=True)  # a corrupt chunk being redone
+        move_into_place(tmp_root / "chunk-v0", final)
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
     return final
+
+
+def chunk_problem(path: Path, seeds: list[int]) -> str | None:
+    """Why the finished chunk at ``path`` cannot be kept for ``seeds`` (None: it can): not
+    readable as a Minari dataset, other seeds, or unreadable episode data."""
+    from minari.dataset.minari_dataset import MinariDataset
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds = MinariDataset(path / "data")
+            got = [m.get("seed") for m in ds.storage.get_episode_metadata(range(ds.total_episodes))]
+            if [int(s) for s in got] != seeds:
+                return f"it holds seeds {got}, not {seeds}"
+            for _ in ds.iterate_episodes():
+                pass
+    except Exception as exc:  # h5py/JSON/Minari errors: any of them means "redo the chunk"
+        return f"it cannot be read ({type(exc).__name__}: {exc})"
+    return None
 
 
 # ---- worker processes ------------------------------------------------------------------------
@@ -195,6 +197,15 @@ def _worker_chunk(spec: CollectSpec, index: int, start: int, stop: int, work: st
     return index
 
 
+def _chunk_result(future) -> int:
+    """The worker's result; its error re-raised, a dead worker as a ``RuntimeError``."""
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        raise RuntimeError("a collect worker process died (killed: out of memory, or a "
+                           "signal); the finished chunks are kept: rerun with --resume") from None
+
+
 def _run_parallel(spec: CollectSpec, todo, work: Path, workers: int, bar) -> None:
     import multiprocessing as mp
 
@@ -209,7 +220,7 @@ def _run_parallel(spec: CollectSpec, todo, work: Path, workers: int, bar) -> Non
                 while not queue.empty():
                     bar.update(queue.get())
                 for f in done:
-                    f.result()  # re-raise worker errors
+                    _chunk_result(f)
         except BaseException:
             for f in pending:
                 f.cancel()
@@ -224,18 +235,72 @@ def _work_dir(out: Path, spec: CollectSpec) -> Path:
     return out / WORK_DIR / spec.dataset_id.replace("/", "__")
 
 
+def _finished_chunks(work: Path) -> list[Path]:
+    return sorted(p for p in work.glob("chunk-*") if (p / "data").is_dir())
+
+
 def _check_manifest(work: Path, spec: CollectSpec, resume: bool) -> None:
-    manifest = work / "manifest.json"
-    if manifest.exists():
+    """Refuse to mix runs: an interrupted run with finished chunks needs ``resume`` and the
+    same ``identity``. A work dir without finished chunks (a failed start) is discarded."""
+    manifest = work / MANIFEST
+    if manifest.exists() and not _finished_chunks(work):
+        shutil.rmtree(work)
+    elif manifest.exists():
         if not resume:
             raise ValueError(f"an interrupted collection of {spec.dataset_id!r} is in {work}; "
                              "rerun with --resume to continue it (or delete that folder)")
-        old = json.loads(manifest.read_text())
-        if old != spec.identity():
-            diff = {k: (old.get(k), v) for k, v in spec.identity().items() if old.get(k) != v}
-            raise ValueError(f"--resume: these settings differ from the interrupted run in {work} "
-                             f"(old, new): {diff}")
+        try:
+            old = json.loads(manifest.read_text())
+        except ValueError:
+            raise ValueError(f"--resume: {manifest} is not valid JSON; delete {work} to start "
+                             "over") from None
+        new = spec.identity()
+        diff = {k: (old.get(k), v) for k, v in new.items() if old.get(k) != v}
+        if diff:
+            raise ValueError(f"--resume: these settings differ from the interrupted run in "
+                             f"{work} (old, new): {diff}")
+    work.mkdir(parents=True, exist_ok=True)
     write_json(manifest, spec.identity())
+
+
+def _todo_chunks(work: Path, spec: CollectSpec) -> list[tuple[int, int, int]]:
+    """The chunks to record: missing ones, and finished ones that cannot be kept (a warning
+    names each of those)."""
+    for stale in work.glob(".tmp-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    todo = []
+    for k, s, e in spec.chunks():
+        path = _chunk_dir(work, k)
+        if not (path / "data").is_dir():
+            todo.append((k, s, e))
+        elif (problem := chunk_problem(path, spec.seeds(s, e))) is not None:
+            warnings.warn(f"collect: recording {path} again: {problem}", stacklevel=3)
+            todo.append((k, s, e))
+    return todo
+
+
+def _record(spec: CollectSpec, todo: list, work: Path, workers: int, progress: bool) -> None:
+    from tqdm import tqdm
+
+    left = sum(e - s for _, s, e in todo)
+    with tqdm(total=spec.episodes, initial=spec.episodes - left, unit="ep",
+              disable=not progress, desc=f"collect {spec.agent}") as bar:
+        if workers == 1 or len(todo) <= 1:
+            for k, s, e in todo:
+                record_chunk(spec, k, s, e, work, on_episode=bar.update)
+        else:
+            _run_parallel(spec, todo, work, min(workers, len(todo)), bar)
+
+
+def _with_agent_config(spec: CollectSpec) -> CollectSpec:
+    """``spec`` with the agent's own env config (e.g. eudm+ssc: continuous actions at 10 Hz)
+    under the user's, checked by building the env once."""
+    from ..agents import make_agent
+    from ..agents.base import with_agent_config
+
+    spec = replace(spec, env_config=with_agent_config(make_agent(spec.agent), spec.env_config))
+    make_env(spec.env_id, spec.env_config).close()  # fail fast on a bad env id / config
+    return spec
 
 
 def collect(spec: CollectSpec, out: str | os.PathLike, workers: int = 1, resume: bool = False,
@@ -244,42 +309,23 @@ def collect(spec: CollectSpec, out: str | os.PathLike, workers: int = 1, resume:
 
     ``workers > 1`` records chunks in that many processes. ``resume`` keeps the finished
     chunks of an interrupted run with the same settings and records only the rest."""
-    from tqdm import tqdm
-
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
-    from ..agents import make_agent
-    from ..agents.base import with_agent_config
-
-    out = Path(out)
-    final = out / spec.dataset_id
-    # the agent's own env config (e.g. eudm+ssc: continuous actions at 10 Hz) under the user's
-    spec = replace(spec, env_config=with_agent_config(make_agent(spec.agent), spec.env_config))
-    make_env(spec.env_id, spec.env_config).close()  # fail fast on a bad env id / config
-    work = _work_dir(out, spec)
+    out = writable_dir(out)
+    spec = _with_agent_config(spec)
+    final, work = out / spec.dataset_id, _work_dir(out, spec)
     if final.exists():
         if resume and _finished_as(final, spec):
             shutil.rmtree(work, ignore_errors=True)  # interrupted just after combining
             return final
         raise ValueError(f"dataset {spec.dataset_id!r} already exists in {out}; choose another "
                          "--out or --dataset-id (or delete it)")
-    work.mkdir(parents=True, exist_ok=True)
     _check_manifest(work, spec, resume)
-    for stale in work.glob(".tmp-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    chunks = spec.chunks()
-    todo = [c for c in chunks if not (work / f"chunk-{c[0]:05d}" / "data").is_dir()]
-    done_eps = sum(e - s for k, s, e in chunks if (k, s, e) not in todo)
+    todo = _todo_chunks(work, spec)
     start = time.perf_counter()
-    with tqdm(total=spec.episodes, initial=done_eps, unit="ep", disable=not progress,
-              desc=f"collect {spec.agent}") as bar:
-        if workers == 1 or len(todo) <= 1:
-            for k, s, e in todo:
-                record_chunk(spec, k, s, e, work, on_episode=bar.update)
-        else:
-            _run_parallel(spec, todo, work, min(workers, len(todo)), bar)
-    path = _combine(spec, out, work, [k for k, _, _ in chunks])
-    stats = {"episodes": spec.episodes, "recorded_now": spec.episodes - done_eps,
+    _record(spec, todo, work, workers, progress)
+    path = _combine(spec, out, work, [k for k, _, _ in spec.chunks()])
+    stats = {"episodes": spec.episodes, "recorded_now": sum(e - s for _, s, e in todo),
              "wall_time_s": round(time.perf_counter() - start, 2), "workers": workers}
     shutil.rmtree(work)
     with contextlib.suppress(OSError):
@@ -292,7 +338,8 @@ def _finished_as(final: Path, spec: CollectSpec) -> bool:
     """Whether the dataset at ``final`` was collected with exactly ``spec``."""
     try:
         meta = json.loads((final / "data" / "metadata.json").read_text())
-        return json.loads(meta["epsilon_gym_collect"]) == {**spec.identity(), "episodes": spec.episodes}
+        want = {**spec.identity(), "episodes": spec.episodes}
+        return json.loads(meta["epsilon_gym_collect"]) == want
     except (OSError, KeyError, ValueError):
         return False
 
@@ -302,7 +349,7 @@ def _combine(spec: CollectSpec, out: Path, work: Path, indices: list[int]) -> Pa
     from minari.dataset.minari_dataset import MinariDataset, parse_dataset_id
     from minari.namespace import create_namespace, list_local_namespaces
 
-    parts = [MinariDataset(work / f"chunk-{k:05d}" / "data") for k in indices]
+    parts = [MinariDataset(_chunk_dir(work, k) / "data") for k in indices]
     tmp_root = work / f".combine-{os.getpid()}"
     shutil.rmtree(tmp_root, ignore_errors=True)
     (tmp_root / spec.dataset_id).parent.mkdir(parents=True)
@@ -319,7 +366,7 @@ def _combine(spec: CollectSpec, out: Path, work: Path, indices: list[int]) -> Pa
                                                  range(len(seeds)))
     final = out / spec.dataset_id
     final.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(tmp_root / spec.dataset_id, final)
+    move_into_place(tmp_root / spec.dataset_id, final)
     shutil.rmtree(tmp_root, ignore_errors=True)
     namespace = parse_dataset_id(spec.dataset_id)[0]
     if namespace is not None:

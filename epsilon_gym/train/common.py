@@ -1,10 +1,8 @@
-"""Shared helpers for collection and training: env factories, space checks, atomic writes."""
+"""Shared helpers for collection and training: env factories, space checks, JSON/YAML and
+model writers (atomic, through ``epsilon_gym.atomic``)."""
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,15 +10,20 @@ from typing import Any
 import gymnasium as gym
 import yaml
 
+from ..agents import episode
+from ..atomic import atomic_path, write_text
+from ..atomic import write_json as atomic_write_json
+
 
 def make_env(env_id: str, env_config: dict | None = None) -> gym.Env:
-    """``gym.make(env_id, config=env_config)`` (no ``config`` kwarg when empty); registers the
-    epsilon_gym ids first. Unknown ids raise ``ValueError`` listing the epsilon_gym ids."""
+    """``agents.episode.make_env`` after checking the id: unknown ids raise ``ValueError``
+    listing the epsilon_gym ids."""
     import epsilon_gym
 
     if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; epsilon_gym ids: {', '.join(epsilon_gym.ENV_IDS)}")
-    return gym.make(env_id, config=dict(env_config)) if env_config else gym.make(env_id)
+        raise ValueError(f"unknown env id {env_id!r}; epsilon_gym ids: "
+                         f"{', '.join(epsilon_gym.ENV_IDS)}")
+    return episode.make_env(env_id, dict(env_config or {}))
 
 
 @dataclass
@@ -73,34 +76,22 @@ def check_spaces(what: str, obs_space: gym.Space, act_space: gym.Space, env_id: 
                          + (f". {hint}" if hint else ""))
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and ``os.replace`` (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def write_yaml(path: str | Path, data: Any) -> None:
-    atomic_write_text(path, yaml.safe_dump(_plain(data), sort_keys=False))
+    """Write ``data`` (numpy scalars allowed) to ``path`` as YAML, atomically."""
+    write_text(path, yaml.safe_dump(to_plain(data), sort_keys=False))
 
 
 def write_json(path: str | Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(_plain(data), indent=2) + "\n")
+    """Write ``data`` (numpy scalars allowed) to ``path`` as indented JSON, atomically."""
+    atomic_write_json(path, to_plain(data), indent=2)
 
 
-def _plain(x: Any) -> Any:
-    """Convert numpy scalars/tuples for YAML/JSON dumping."""
+def to_plain(x: Any) -> Any:
+    """``x`` with numpy scalars as Python numbers and tuples as lists (for YAML/JSON)."""
     if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
+        return {str(k): to_plain(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
+        return [to_plain(v) for v in x]
     if hasattr(x, "item") and callable(x.item):
         return x.item()
     return x
@@ -110,10 +101,8 @@ def save_model(model, path: str | Path, meta: dict | None = None) -> Path:
     """Save an SB3 model atomically to ``path`` (a ``.zip``) and, with ``meta``, a sidecar
     ``<path>.json`` (algorithm, env id, env config) that ``Sb3Agent`` reads."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        model.save(tmp)
     if meta is not None:
         write_json(sidecar_path(path), meta)
     return path

@@ -1,10 +1,8 @@
 """Hyperparameters from ``train/hyperparams/<algo>.yml`` (rl-zoo3 style) plus user overrides.
 
-Resolution order: the file's ``default`` section, then the env id's section, then the user's
-``--config`` YAML (a flat mapping of the same keys), then command-line flags. Dict-valued keys
-(``env_config``, ``policy_kwargs``, ``bc``) are merged key by key. Unknown keys raise
-``ValueError`` listing the allowed ones (for RL: the wrapper keys plus the SB3 constructor's
-arguments).
+Order: the file's ``default`` section, the env id's section, ``--hyperparams`` YAML, then
+command-line flags; ``env_config``, ``policy_kwargs`` and ``bc`` merge key by key. Unknown keys
+raise ``ValueError`` listing the allowed ones.
 """
 
 from __future__ import annotations
@@ -65,23 +63,25 @@ def allowed_keys(algo: str) -> set[str]:
 
 
 def load_user_config(path: str | None) -> dict:
-    """The user's ``--config`` YAML file (a flat mapping), or ``{}``."""
+    """The user's ``--hyperparams`` YAML file (a flat mapping), or ``{}``."""
     if not path:
         return {}
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"--config file {path!r} does not exist")
-    return _read_yaml(p.read_text(), f"--config {path}")
+        raise FileNotFoundError(f"--hyperparams file {path!r} does not exist")
+    return _read_yaml(p.read_text(), f"--hyperparams {path}")
 
 
-def resolve(algo: str, env_id: str, user: dict | None = None, overrides: dict | None = None) -> dict:
+def resolve(algo: str, env_id: str, user: dict | None = None,
+            overrides: dict | None = None) -> dict:
     """The resolved hyperparameters of ``algo`` on ``env_id`` (see the module docstring)."""
     sections = algo_file(algo)
     cfg = merge(sections.get("default", {}), sections.get(env_id) or {})
     for layer in (user or {}), (overrides or {}):
         bad = sorted(set(layer) - allowed_keys(algo))
         if bad:
-            raise ValueError(f"unknown {algo} config key(s) {bad}; allowed: {sorted(allowed_keys(algo))}")
+            raise ValueError(f"unknown {algo} config key(s) {bad}; "
+                             f"allowed: {sorted(allowed_keys(algo))}")
         cfg = merge(cfg, layer)
     if algo == "dagger":
         cfg["bc"] = resolve("bc", env_id, user=cfg.get("bc") or {})

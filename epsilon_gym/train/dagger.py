@@ -1,27 +1,21 @@
 """DAgger: roll out the learner (beta-mixed with the expert), label every visited state with the
-expert, aggregate, retrain.
+expert, aggregate, retrain with the BC trainer, round after round.
 
-Round 0 clones the first ``initial_episodes`` demonstrations. Round ``r >= 1`` runs
-``episodes_per_round`` episodes in ``n_envs`` envs wrapped in ``ExpertActionWrapper``: at each
-step the expert's action is executed with probability ``beta_r`` (else the learner's), and the
-expert's action is stored as the label of the state either way. The learner is then retrained
-on everything so far (warm-started from the previous round by default) with the BC trainer.
-
-Output folder ``OUT``: ``rounds/round-RR/model.zip`` (each round's policy), ``dagger/data.npz``
-(aggregated states and labels) and ``dagger/history.json`` (per-round beta, label counts,
-rollout success, fit) written atomically after every round, so ``resume=True`` continues
-after the last finished round; ``model.zip`` + ``model.json`` (final policy), ``metrics.json``.
+State (``OUT/dagger/data.npz``, ``history.json``) is saved atomically after every round, so
+``resume=True`` continues after the last finished one. Layout and rules: docs/design/train.md.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..atomic import atomic_path
 from .bc import bc_summary, make_policy_model, train_bc
 from .common import save_model, set_torch_threads, write_json
 from .datasets import Demonstrations
@@ -96,89 +90,123 @@ def rollout_round(venv, policy, episodes: int, beta: float, rng: np.random.Gener
 
 
 def _save_state(state_dir: Path, data: Demonstrations, rounds: np.ndarray, history: list) -> None:
-    state_dir.mkdir(parents=True, exist_ok=True)
-    tmp = state_dir / f".data.{os.getpid()}.tmp.npz"
-    np.savez_compressed(tmp, obs=data.obs, acts=data.acts, episode=data.episode, round=rounds)
-    os.replace(tmp, state_dir / "data.npz")
+    """The data first, then the history: a kill between the two leaves labels of a round the
+    history does not list, which ``_load_state`` drops."""
+    with atomic_path(state_dir / "data.npz") as tmp:
+        np.savez_compressed(tmp, obs=data.obs, acts=data.acts, episode=data.episode, round=rounds)
     write_json(state_dir / "history.json", history)
 
 
 def _load_state(state_dir: Path):
+    history = json.loads((state_dir / "history.json").read_text())
     with np.load(state_dir / "data.npz") as z:
-        data = Demonstrations(z["obs"], z["acts"], z["episode"])
-        rounds = z["round"]
-    return data, rounds, json.loads((state_dir / "history.json").read_text())
+        keep = z["round"] <= history[-1]["round"]
+        data = Demonstrations(z["obs"][keep], z["acts"][keep], z["episode"][keep])
+        rounds = z["round"][keep]
+    return data, rounds, history
+
+
+@dataclass
+class _Run:
+    """What a DAgger run carries from round to round."""
+
+    data: Demonstrations
+    rounds_of: np.ndarray  # the round of each label
+    model: Any
+    history: list
+
+
+def _initial_data(cfg: dict, demos: Demonstrations | None, obs_space,
+                  act_space) -> Demonstrations:
+    """The first ``initial_episodes`` demonstrations, or an empty set."""
+    n0 = int(cfg.get("initial_episodes", 0))
+    if demos is not None and n0 > 0:
+        data = demos.first_episodes(n0)
+        if data.episodes < n0:
+            raise ValueError(f"initial_episodes = {n0} but the dataset has {data.episodes}")
+        return data
+    shape = (0,) + tuple(act_space.shape)
+    return Demonstrations(np.zeros((0,) + obs_space.shape, np.float32),
+                          np.zeros(shape, act_space.dtype), np.zeros(0, np.int64))
+
+
+def _start(cfg: dict, out: Path, demos, obs_space, act_space, seed: int, resume: bool,
+           progress: bool, meta: dict) -> _Run:
+    """The run stored in ``out`` (``resume``), or round 0: clone the initial demonstrations."""
+    from stable_baselines3 import PPO
+
+    state_dir = out / "dagger"
+    if (state_dir / "history.json").is_file():
+        if not resume:
+            raise ValueError(f"{out} already holds a DAgger run; use --resume or another --out")
+        data, rounds_of, history = _load_state(state_dir)
+        print(f"resuming DAgger after round {history[-1]['round']}")
+        return _Run(data, rounds_of, PPO.load(history[-1]["model"], device="cpu"), history)
+    data = _initial_data(cfg, demos, obs_space, act_space)
+    rounds_of = np.zeros(len(data), dtype=np.int64)
+    model = make_policy_model(obs_space, act_space, cfg["bc"], seed)
+    history = [_fit_round(model, data, cfg["bc"], seed, 0, None, {}, out, progress, len(data),
+                          meta)]
+    _save_state(state_dir, data, rounds_of, history)
+    return _Run(data, rounds_of, model, history)
+
+
+def _round(run: _Run, r: int, venv, cfg: dict, out: Path, obs_space, act_space, seed: int,
+           progress: bool, meta: dict, next_ep: int) -> int:
+    """Roll out, label, aggregate and refit round ``r``; save the state. Returns the next
+    rollout episode id."""
+    beta = beta_for_round(cfg, r)
+    venv.seed(seed + ROLLOUT_SEED_OFFSET + 1000 * r)
+    rng = np.random.default_rng([seed, r])
+    t0 = time.perf_counter()
+    obs, acts, eps, stats, next_ep = rollout_round(
+        venv, run.model.policy, int(cfg["episodes_per_round"]), beta, rng,
+        bool(cfg.get("deterministic", True)), next_ep)
+    stats["rollout_time_s"] = round(time.perf_counter() - t0, 1)
+    run.data = run.data.append(obs, acts.reshape((len(acts),) + tuple(act_space.shape)), eps)
+    run.rounds_of = np.concatenate([run.rounds_of, np.full(len(obs), r)])
+    if not cfg.get("warm_start", True):
+        run.model = make_policy_model(obs_space, act_space, cfg["bc"], seed + r)
+    run.history.append(_fit_round(run.model, run.data, cfg["bc"], seed + r, r, beta, stats, out,
+                                  progress, len(obs), meta))
+    _save_state(out / "dagger", run.data, run.rounds_of, run.history)
+    h = run.history[-1]
+    print(f"dagger round {r}: beta {beta:.2f}, +{h['new_labels']} labels "
+          f"(total {h['expert_labels']}), rollout success {stats['rollout_success']:.2f}")
+    return next_ep
 
 
 def run_dagger(env_id: str, cfg: dict, out: str | Path, demos: Demonstrations | None,
                obs_space, act_space, seed: int = 0, resume: bool = False,
                progress: bool = True) -> dict:
     """Run DAgger with the resolved config ``cfg`` (hyperparams/dagger.yml); return metrics."""
-    from stable_baselines3 import PPO
-
     from .rl import make_vec_env
 
     set_torch_threads(1)
     out = Path(out)
-    state_dir = out / "dagger"
-    bc_cfg = cfg["bc"]
     env_config = dict(cfg.get("env_config") or {})
     meta = {"algo": "ppo", "env_id": env_id, "env_config": env_config, "trained_by": "dagger",
             "expert": cfg["expert"]}
     start = time.perf_counter()
-    if (state_dir / "history.json").is_file():
-        if not resume:
-            raise ValueError(f"{out} already holds a DAgger run; use --resume or another --out")
-        data, rounds_of, history = _load_state(state_dir)
-        model = PPO.load(history[-1]["model"], device="cpu")
-        print(f"resuming DAgger after round {history[-1]['round']}")
-    else:
-        n0 = int(cfg.get("initial_episodes", 0))
-        if demos is not None and n0 > 0:
-            data = demos.first_episodes(n0)
-            if data.episodes < n0:
-                raise ValueError(f"initial_episodes = {n0} but the dataset has {data.episodes}")
-        else:
-            shape = (0,) + tuple(act_space.shape)
-            data = Demonstrations(np.zeros((0,) + obs_space.shape, np.float32),
-                                  np.zeros(shape, act_space.dtype), np.zeros(0, np.int64))
-        rounds_of = np.zeros(len(data), dtype=np.int64)
-        model = make_policy_model(obs_space, act_space, bc_cfg, seed)
-        history = [_fit_round(model, data, bc_cfg, seed, 0, None, {}, out, progress, len(data),
-                              meta)]
-        _save_state(state_dir, data, rounds_of, history)
+    run = _start(cfg, out, demos, obs_space, act_space, seed, resume, progress, meta)
     total_rounds = int(cfg["rounds"])
-    next_ep = int(data.episode.max()) + 1 if len(data) else 0
+    next_ep = int(run.data.episode.max()) + 1 if len(run.data) else 0
     next_ep = max(next_ep, 1_000_000)  # rollout episode ids never clash with dataset ids
     venv = None
     try:
-        for r in range(len(history), total_rounds + 1):
+        for r in range(len(run.history), total_rounds + 1):
             if venv is None:
                 venv = make_vec_env(env_id, env_config, int(cfg.get("n_envs", 1)),
                                     cfg.get("vec_env", "subproc"), seed, expert=cfg["expert"],
                                     monitor=False)
-            beta = beta_for_round(cfg, r)
-            venv.seed(seed + ROLLOUT_SEED_OFFSET + 1000 * r)
-            rng = np.random.default_rng([seed, r])
-            t0 = time.perf_counter()
-            obs, acts, eps, stats, next_ep = rollout_round(
-                venv, model.policy, int(cfg["episodes_per_round"]), beta, rng,
-                bool(cfg.get("deterministic", True)), next_ep)
-            stats["rollout_time_s"] = round(time.perf_counter() - t0, 1)
-            data = data.append(obs, acts.reshape((len(acts),) + tuple(act_space.shape)), eps)
-            rounds_of = np.concatenate([rounds_of, np.full(len(obs), r)])
-            if not cfg.get("warm_start", True):
-                model = make_policy_model(obs_space, act_space, bc_cfg, seed + r)
-            history.append(_fit_round(model, data, bc_cfg, seed + r, r, beta, stats, out,
-                                      progress, len(obs), meta))
-            _save_state(state_dir, data, rounds_of, history)
-            h = history[-1]
-            print(f"dagger round {r}: beta {beta:.2f}, +{h['new_labels']} labels "
-                  f"(total {h['expert_labels']}), rollout success {stats['rollout_success']:.2f}")
+            next_ep = _round(run, r, venv, cfg, out, obs_space, act_space, seed, progress, meta,
+                             next_ep)
     finally:
         if venv is not None:
             venv.close()
-    save_model(model, out / "model.zip", {**meta, "expert_labels": history[-1]["expert_labels"]})
+    history = run.history
+    save_model(run.model, out / "model.zip",
+               {**meta, "expert_labels": history[-1]["expert_labels"]})
     metrics = {"rounds": total_rounds, "expert_labels": history[-1]["expert_labels"],
                "wall_time_s": round(sum(h.get("rollout_time_s", 0.0) + h["train_time_s"]
                                         for h in history), 1),  # all sessions: rollouts + fits

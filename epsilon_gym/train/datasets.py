@@ -53,8 +53,9 @@ def find_dataset_dir(path: str | Path, dataset_id: str | None = None) -> Path:
         return p / "data"
     found = sorted(m.parent for m in p.rglob("data/metadata.json") if WORK_DIR not in m.parts)
     if not found:
-        raise FileNotFoundError(f"no Minari dataset under {str(p)!r} (expected .../data/metadata.json; "
-                                "record one with `epsilon-gym collect --out DIR`)")
+        raise FileNotFoundError(f"no Minari dataset under {str(p)!r} (expected "
+                                ".../data/metadata.json; record one with "
+                                "`epsilon-gym collect --out DIR`)")
     if len(found) > 1:
         names = ", ".join(str(f.parent.relative_to(p)) for f in found)
         raise ValueError(f"{p} holds several datasets ({names}); point --dataset at one of them")
@@ -79,7 +80,9 @@ def recorded_env(dataset) -> tuple[str, dict]:
 def to_demonstrations(dataset, max_episodes: int | None = None) -> Demonstrations:
     """All (obs_t, a_t) pairs of the first ``max_episodes`` episodes (the final obs is dropped)."""
     obs, acts, ep = [], [], []
-    n = dataset.total_episodes if max_episodes is None else min(max_episodes, dataset.total_episodes)
+    n = dataset.total_episodes
+    if max_episodes is not None:
+        n = min(max_episodes, n)
     for episode in dataset.iterate_episodes(range(n)):
         o = np.asarray(episode.observations)
         if isinstance(episode.observations, dict):
@@ -99,6 +102,7 @@ def dataset_summary(dataset) -> dict:
     meta = dataset.storage.metadata
     extra = meta.get("epsilon_gym_collect")
     return {"total_episodes": int(dataset.total_episodes), "total_steps": int(dataset.total_steps),
-            "dataset_id": meta.get("dataset_id"), "observation_space": str(dataset.observation_space),
+            "dataset_id": meta.get("dataset_id"),
+            "observation_space": str(dataset.observation_space),
             "action_space": str(dataset.action_space),
             "collect": json.loads(extra) if isinstance(extra, str) else extra}

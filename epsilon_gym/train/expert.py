@@ -1,11 +1,8 @@
 """``ExpertActionWrapper``: the expert's action for the current state, in ``info``.
 
-The expert (any ``make_agent`` name, e.g. ``eudm`` or ``idm``) is queried after every
-``reset`` and ``step`` on the state the env is in *now*, whatever action was actually applied,
-so a learner can drive while the expert labels (DAgger). The expert lives inside the wrapper,
-so under ``SubprocVecEnv`` it runs in the worker process next to its env; build the env there
-with a picklable factory (``EnvFactory(env_id, config, expert="eudm")``). After an automatic
-reset SB3 puts the new episode's first label in ``vec_env.reset_infos[i]["expert_action"]``.
+The expert (any ``make_agent`` name) is queried after every ``reset`` and ``step`` on the state
+the env is in now, whatever action was applied, so a learner can drive while the expert labels
+(DAgger). Under ``SubprocVecEnv`` it runs next to its env. See docs/design/train.md.
 """
 
 from __future__ import annotations

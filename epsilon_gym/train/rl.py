@@ -1,16 +1,14 @@
 """PPO, DQN and SAC through stable-baselines3, with YAML hyperparameters (``config.resolve``).
 
-Output folder ``OUT``: ``config.yml`` (resolved), ``tb/`` (TensorBoard), ``checkpoints/``
-(``model_<steps>_steps.zip``, atomic, newest ``keep_checkpoints`` kept (0: all); newest replay
-buffer for DQN/SAC),
-``episodes.jsonl`` (one line per training episode), ``model.zip`` + ``model.json`` (final model
-and its sidecar), ``metrics.json``. ``resume=True`` continues from the newest checkpoint up to
-``n_timesteps``. ``init_from`` (PPO only) copies a BC model's policy weights into the new model.
+Writes ``OUT/config.yml``, ``checkpoints/``, ``episodes.jsonl``, ``model.zip`` + ``model.json``
+and ``metrics.json``; ``resume=True`` continues from the newest readable checkpoint of a run
+with the same settings. Layout and resume rules: docs/design/train.md.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -29,6 +27,7 @@ from .common import (
     check_spaces,
     env_spaces,
     save_model,
+    to_plain,
     write_json,
     write_yaml,
 )
@@ -74,7 +73,7 @@ def _check_action_space(algo: str, env_id: str, env_config: dict, act_space: gym
         fix = ('env_config: {action: {type: continuous}}' if algo == "sac"
                else 'env_config: {action: {type: semantic}}')
         raise ValueError(f"{algo} needs a {need} action space; {env_id} with action type {kind!r} "
-                         f"has {act_space}. Set {fix} (in --config, or --env-config)")
+                         f"has {act_space}. Set {fix} (in --hyperparams, or --env-config)")
 
 
 def _model_kwargs(algo: str, cfg: dict) -> dict:
@@ -104,12 +103,114 @@ def load_init_policy(model, init_from: str | Path, env_id: str) -> None:
         model.policy.load_state_dict(src.policy.state_dict())
     except RuntimeError as exc:
         raise ValueError(f"--init-from {p}: its network does not match the PPO policy_kwargs "
-                         f"(use the same net_arch/activation_fn in bc and ppo configs): {exc}") from None
+                         "(use the same net_arch/activation_fn in bc and ppo configs): "
+                         f"{exc}") from None
+
+
+# Settings a resumed run may change: how long it runs and how it saves; the seed of the env
+# resets from the checkpoint on (a resumed run is not bit-identical to an uninterrupted one:
+# the envs' states are not checkpointed); init_from (the checkpoint holds the weights).
+RESUME_MAY_CHANGE = ("n_timesteps", "checkpoint_freq", "keep_checkpoints", "vec_env", "seed",
+                     "init_from")
+
+
+def _run_config(algo: str, env_id: str, cfg: dict, seed: int, init_from: str | None) -> dict:
+    """What ``config.yml`` holds: everything that shapes the run, as YAML reads it back."""
+    return as_yaml_reads({"algo": algo, "env_id": env_id, "seed": seed, "init_from": init_from,
+                          **cfg})
+
+
+def as_yaml_reads(data: dict) -> dict:
+    """``data`` as ``write_yaml`` then ``yaml.safe_load`` give it back (for comparisons)."""
+    import yaml
+
+    return yaml.safe_load(yaml.safe_dump(to_plain(data), sort_keys=False))
+
+
+def check_resume_config(path: Path, new: dict,
+                        may_change: tuple[str, ...] = RESUME_MAY_CHANGE) -> None:
+    """Refuse (``ValueError`` naming each differing key, old and new) to resume the run whose
+    ``config.yml`` is ``path`` with a config that differs beyond ``may_change``."""
+    import yaml
+
+    try:
+        old = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--resume: cannot read {path} ({exc}); use another --out") from None
+    keys = (set(old) | set(new)) - set(may_change)
+    diff = {k: (old.get(k), new.get(k)) for k in sorted(keys) if old.get(k) != new.get(k)}
+    if diff:
+        shown = "; ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in diff.items())
+        raise ValueError(f"--resume: the run in {path.parent} was started with other settings "
+                         f"({shown}); resume with the same ones, or use another --out")
+
+
+def load_newest_checkpoint(cls, found: list[tuple[int, Path]], **load_kwargs):
+    """(steps, path, model) of the newest checkpoint in ``found`` that loads; unreadable ones
+    (a truncated file) are skipped with a warning naming them. None if none is left."""
+    for steps, path in reversed(found):
+        try:
+            return steps, path, cls.load(path, **load_kwargs)
+        except Exception as exc:  # zipfile/pickle/torch errors of a damaged file
+            warnings.warn(f"skipping unreadable checkpoint {path}: {type(exc).__name__}: {exc}",
+                          stacklevel=2)
+    return None
+
+
+def _resume_model(cls, algo: str, out: Path, venv, total: int):
+    """The model of the newest readable checkpoint in ``out`` (its replay buffer and the
+    episode log cut back to it), or None."""
+    ckpt_dir = out / "checkpoints"
+    got = load_newest_checkpoint(cls, checkpoints(ckpt_dir), env=venv, device="cpu",
+                                 tensorboard_log=str(out / "tb"))
+    if got is None:
+        print(f"--resume: no readable checkpoint in {ckpt_dir}; starting from scratch")
+        return None
+    steps, path, model = got
+    buf = ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl"
+    if hasattr(model, "load_replay_buffer") and buf.is_file():
+        model.load_replay_buffer(buf)
+    truncate_episode_log(out / "episodes.jsonl", steps)
+    print(f"resuming {algo} from {path} ({steps} of {total} steps)")
+    return model
+
+
+def _new_model(cls, algo: str, cfg: dict, out: Path, venv, seed: int,
+               init_from: str | None, env_id: str):
+    (out / "episodes.jsonl").unlink(missing_ok=True)
+    model = cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
+                verbose=0, **_model_kwargs(algo, cfg))
+    if init_from:
+        load_init_policy(model, init_from, env_id)
+    return model
+
+
+def _callbacks(cfg: dict, out: Path, total: int, n_envs: int, progress: bool) -> list:
+    save_every = max(int(cfg.get("checkpoint_freq", 10_000)) // n_envs, 1)
+    callbacks = [TqdmCallback(total, disable=not progress),
+                 AtomicCheckpointCallback(save_every, str(out / "checkpoints"),
+                                          keep=int(cfg.get("keep_checkpoints", 3))),
+                 EpisodeLogCallback(out / "episodes.jsonl")]
+    if int(cfg.get("freeze_policy_steps") or 0) > 0:
+        callbacks.append(FreezePolicyCallback(int(cfg["freeze_policy_steps"])))
+    return callbacks
+
+
+def _check_run_dir(out: Path, resume: bool, run_config: dict) -> bool:
+    """Whether ``out`` holds a run; refuse one without ``resume`` or with other settings."""
+    held = bool(checkpoints(out / "checkpoints")) or (out / "model.zip").exists()
+    if held and not resume:
+        raise ValueError(f"{out} already holds a run; use --resume to continue it or another --out")
+    if held and (out / "config.yml").is_file():
+        check_resume_config(out / "config.yml", run_config)
+    return held
 
 
 def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
            resume: bool = False, init_from: str | None = None, progress: bool = True) -> dict:
-    """Train ``algo`` on ``env_id`` with the resolved config ``cfg``; return the metrics."""
+    """Train ``algo`` on ``env_id`` with the resolved config ``cfg``; return the metrics. Every
+    check (spaces, ``--resume`` against the stored ``config.yml``) runs before any file is
+    written."""
     from .common import set_torch_threads
 
     set_torch_threads(1)
@@ -120,49 +221,28 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
     _check_action_space(algo, env_id, env_config, act_space)
     if init_from and algo != "ppo":
         raise ValueError("--init-from works with ppo only (a BC model is a PPO policy)")
-    ckpt_dir = out / "checkpoints"
-    found = checkpoints(ckpt_dir)
-    if not resume and (found or (out / "model.zip").exists()):
-        raise ValueError(f"{out} already holds a run; use --resume to continue it or another --out")
-    total = int(cfg["n_timesteps"])
-    n_envs = int(cfg.get("n_envs", 1))
-    write_yaml(out / "config.yml", {"algo": algo, "env_id": env_id, "seed": seed,
-                                    "init_from": init_from, **cfg})
+    run_config = _run_config(algo, env_id, cfg, seed, init_from)
+    _check_run_dir(out, resume, run_config)
+    total, n_envs = int(cfg["n_timesteps"]), int(cfg.get("n_envs", 1))
+    write_yaml(out / "config.yml", run_config)
     venv = make_vec_env(env_id, env_config, n_envs, cfg.get("vec_env", "subproc"), seed)
     start = time.perf_counter()
     try:
-        if resume and found:
-            steps, path = found[-1]
-            model = cls.load(path, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
-            buf = ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl"
-            if hasattr(model, "load_replay_buffer") and buf.is_file():
-                model.load_replay_buffer(buf)
-            truncate_episode_log(out / "episodes.jsonl", steps)
-            print(f"resuming {algo} from {path} ({steps} of {total} steps)")
-        else:
-            if resume:
-                print(f"--resume: no checkpoint in {ckpt_dir}; starting from scratch")
-            (out / "episodes.jsonl").unlink(missing_ok=True)
-            model = cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
-                        verbose=0, **_model_kwargs(algo, cfg))
-            if init_from:
-                load_init_policy(model, init_from, env_id)
-        save_every = max(int(cfg.get("checkpoint_freq", 10_000)) // n_envs, 1)
-        callbacks = [TqdmCallback(total, disable=not progress),
-                     AtomicCheckpointCallback(save_every, str(ckpt_dir),
-                                              keep=int(cfg.get("keep_checkpoints", 3))),
-                     EpisodeLogCallback(out / "episodes.jsonl")]
-        if int(cfg.get("freeze_policy_steps") or 0) > 0:
-            callbacks.append(FreezePolicyCallback(int(cfg["freeze_policy_steps"])))
+        model = _resume_model(cls, algo, out, venv, total) if resume else None
+        resumed = model is not None
+        if model is None:
+            model = _new_model(cls, algo, cfg, out, venv, seed, init_from, env_id)
         done_before = model.num_timesteps
         if total > model.num_timesteps:
-            model.learn(total - model.num_timesteps, callback=callbacks,
-                        reset_num_timesteps=not (resume and found), tb_log_name=algo)
+            model.learn(total - model.num_timesteps,
+                        callback=_callbacks(cfg, out, total, n_envs, progress),
+                        reset_num_timesteps=not resumed, tb_log_name=algo)
     finally:
         venv.close()
     wall = time.perf_counter() - start
-    save_model(model, out / "model.zip", {"algo": algo, "env_id": env_id, "env_config": env_config,
-                                          "trained_by": algo, "timesteps": int(model.num_timesteps)})
+    save_model(model, out / "model.zip", {"algo": algo, "env_id": env_id,
+                                          "env_config": env_config, "trained_by": algo,
+                                          "timesteps": int(model.num_timesteps)})
     metrics = {"algo": algo, "env_id": env_id, "timesteps": int(model.num_timesteps),
                "timesteps_this_session": int(model.num_timesteps - done_before),
                "wall_time_s": round(wall, 1), "n_envs": n_envs,

@@ -4,12 +4,18 @@ Importing this module registers the env ``eval_test/FakeDriving-v0`` and the age
 Dynamics: 1-D, speed changes by ``(action - 1) * accel * dt`` per step. Seeds with
 ``seed % collide_mod == 0`` collide at step ``collide_step`` (at fault when the seed is even).
 The environment variable ``EVAL_FAKE_STEP_SLEEP`` [s] slows each step (to kill a run mid-way).
+Config ``die_seed``: in a worker process, that seed SIGKILLs its worker at step 2 (only once if
+``die_mark``, a file path, is set: the file is created first); ``pid_dir``: each step leaves a
+file named after its process id there.
 """
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
+import signal
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -59,8 +65,22 @@ class FakeDrivingEnv(gym.Env):
         self.acc = self.jerk = self.progress = self.step_progress = 0.0
         return self._obs(), self._info()
 
+    def _die_or_mark(self) -> None:
+        c = self.config
+        if c.get("pid_dir"):
+            (Path(c["pid_dir"]) / str(os.getpid())).touch()
+        if c.get("die_seed") != self.seed_ or self.t != 2 or mp.parent_process() is None:
+            return
+        mark = c.get("die_mark")
+        if mark and Path(mark).exists():
+            return
+        if mark:
+            Path(mark).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+
     def step(self, action):
         time.sleep(float(os.environ.get("EVAL_FAKE_STEP_SLEEP", 0)))
+        self._die_or_mark()
         c, dt = self.config, self.config["dt"]
         acc = (int(action) - 1) * c["accel"]
         self.jerk, self.acc = (acc - self.acc) / dt, acc

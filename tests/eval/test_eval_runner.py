@@ -11,7 +11,7 @@ import pytest
 from epsilon_gym import cli
 from epsilon_gym.eval import report
 from epsilon_gym.eval.backends import RayBackend, make_backend
-from epsilon_gym.eval.runner import EpisodeSpec, evaluate, make_specs, run_episode, run_specs
+from epsilon_gym.eval.runner import EpisodeSpec, evaluate, make_specs, run_spec, run_specs
 from epsilon_gym.eval.store import EpisodeStore, canonical_config
 from epsilon_gym.eval.suites import available_suites, load_suite, parse_seeds
 
@@ -44,7 +44,7 @@ def records(out):
 
 def test_run_episode_record_and_determinism():
     spec = EpisodeSpec(fake.AGENT, fake.ENV_ID, 4, "{}", IMPORTS)
-    a, b = run_episode(spec), run_episode(spec)
+    a, b = run_spec(spec), run_spec(spec)
     assert {k: v for k, v in a.items() if k not in TIMING} == \
         {k: v for k, v in b.items() if k not in TIMING}
     assert a["collision"] and a["at_fault_collision"] and a["driving_score"] == 0  # seed 4
@@ -142,7 +142,7 @@ def test_cli_errors_are_clear(capsys):
 def test_cli_end_to_end_with_plots_and_video(tmp_path, capsys):
     out = tmp_path / "run"
     rc = cli.main(["evaluate", "--import", "eval_fake_env", "--agent", fake.AGENT,
-                   "--env", fake.ENV_ID, "--seeds", "0-3", "--config", '{"duration": 4}',
+                   "--env", fake.ENV_ID, "--seeds", "0-3", "--env-config", '{"duration": 4}',
                    "--workers", "1", "--out", str(out), "--video", "1", "--video-format", "gif",
                    "--bootstrap-reps", "200", "--no-progress"])
     assert rc == 0 and "# Leaderboard" in capsys.readouterr().out
@@ -169,7 +169,7 @@ def test_mp4_video(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     path = tmp_path / "v.mp4"
     spec = EpisodeSpec(fake.AGENT, fake.ENV_ID, 1, "{}", IMPORTS, str(path))
-    assert run_episode(spec)["video"] == "v.mp4" and path.stat().st_size > 0
+    assert run_spec(spec)["video"] == "v.mp4" and path.stat().st_size > 0
 
 
 def test_ray_backend_missing_is_a_clear_error(monkeypatch):
@@ -204,7 +204,7 @@ def test_suites_and_seed_specs():
     scenario_ids = {"epsilon_gym/Highway-v0", "epsilon_gym/CutIn-v0", "epsilon_gym/Merge-v0",
                     "epsilon_gym/StopAndGo-v0"}
     assert {s.env_id for s in dev.scenarios} == {s.env_id for s in test.scenarios} == scenario_ids
-    for d, t in zip(dev.scenarios, test.scenarios):
+    for d, t in zip(dev.scenarios, test.scenarios, strict=True):
         assert len(d.seeds) >= 50 and len(t.seeds) > len(d.seeds)
         assert not set(d.seeds) & set(t.seeds)
     assert parse_seeds("1000-1049") == list(range(1000, 1050))
@@ -288,7 +288,8 @@ def test_fingerprint_sees_model_file_and_scenario_defaults(tmp_path, monkeypatch
     assert fingerprint("idm", "epsilon_gym/CutIn-v0", {}) == base
     assert fingerprint("idm", "epsilon_gym/CutIn-v0", {"cut_in_rate": 0.2}) != base
     defaults = CutInEnv.default_config()
-    monkeypatch.setattr(CutInEnv, "default_config", classmethod(lambda cls: {**defaults, "cut_in_hazard": 2.0}))
+    monkeypatch.setattr(CutInEnv, "default_config",
+                        classmethod(lambda cls: {**defaults, "cut_in_hazard": 2.0}))
     assert fingerprint("idm", "epsilon_gym/CutIn-v0", {}) != base
 
 
@@ -313,6 +314,6 @@ def test_decision_latency_counts_planning_calls_only():
     from epsilon_gym.agents import register_agent
 
     register_agent("test-tracking", _TrackingAgent)
-    rec = run_episode(EpisodeSpec("test-tracking", fake.ENV_ID, 1, "{}", IMPORTS))
+    rec = run_spec(EpisodeSpec("test-tracking", fake.ENV_ID, 1, "{}", IMPORTS))
     assert rec["steps"] >= 8
     assert rec["decision_latency_ms"] >= 15.0  # the median over all calls would be ~0

@@ -11,7 +11,7 @@ from epsilon_gym.cli import main as cli_main
 from epsilon_gym.train.collect import RECORDED_INFO_KEYS, CollectSpec, collect, default_dataset_id
 from epsilon_gym.train.datasets import find_dataset_dir, load_dataset, to_demonstrations
 
-from .conftest import ENV, TINY
+from .conftest import ENV, TINY, FlakyIdm
 
 DATASET_ID = "epsilon_gym/highway/idm-v0"
 
@@ -42,7 +42,7 @@ def test_dataset_loads_back_with_minari(tiny_root, monkeypatch):
     seeds = [m["seed"] for m in ds.storage.get_episode_metadata(range(3))]
     assert seeds == [0, 1, 2]
     total = 0
-    for ep, seed in zip(ds.iterate_episodes(), seeds):
+    for ep, seed in zip(ds.iterate_episodes(), seeds, strict=True):
         obs, acts = _rollout(seed)
         assert len(ep.actions) == len(acts) and len(ep.observations) == len(acts) + 1
         np.testing.assert_array_equal(ep.actions, acts)
@@ -81,25 +81,6 @@ def test_parallel_workers_match_serial(tiny_root, tmp_path):
     assert not (tmp_path / ".epsilon_gym_collect").exists()  # work dir cleaned up
 
 
-class FlakyIdm:
-    """idm that is 'interrupted' (KeyboardInterrupt) on the episodes seeded in FAIL_SEEDS."""
-
-    FAIL_SEEDS: set = set()
-    EPISODES: list = []
-
-    def __init__(self):
-        self.inner = make_agent("idm")
-
-    def reset(self, env, seed=None):
-        FlakyIdm.EPISODES.append(seed)
-        if seed in FlakyIdm.FAIL_SEEDS:
-            raise KeyboardInterrupt
-        self.inner.reset(env, seed)
-
-    def act(self, obs, info):
-        return self.inner.act(obs, info)
-
-
 def test_interrupted_collection_resumes_without_duplicates(tmp_path):
     register_agent("flaky-idm", FlakyIdm)
     spec = CollectSpec(agent="flaky-idm", env_id=ENV, episodes=5, seed=10, env_config=TINY,
@@ -127,12 +108,14 @@ def test_interrupted_collection_resumes_without_duplicates(tmp_path):
 
 def test_collect_cli_and_errors(tmp_path, capsys):
     rc = cli_main(["collect", "--agent", "idm", "--episodes", "1", "--out", str(tmp_path),
-                   "--config", json.dumps(TINY), "--no-progress", "--dataset-id", "tests/one-v0"])
+                   "--env-config", json.dumps(TINY), "--no-progress", "--dataset-id",
+                   "tests/one-v0"])
     assert rc == 0 and "1 episodes" in capsys.readouterr().out
     assert load_dataset(tmp_path, "tests/one-v0").total_episodes == 1
     rc = cli_main(["collect", "--env", "nope/Env-v0", "--episodes", "1", "--out", str(tmp_path)])
     assert rc == 2 and "unknown env id" in capsys.readouterr().err
-    rc = cli_main(["collect", "--episodes", "1", "--out", str(tmp_path), "--config", '{"bad": 1}'])
+    rc = cli_main(["collect", "--episodes", "1", "--out", str(tmp_path),
+                   "--env-config", '{"bad": 1}'])
     assert rc == 2 and "unknown config key" in capsys.readouterr().err
     assert default_dataset_id("epsilon_gym/CutIn-v0", "eudm+ssc") == "epsilon_gym/cutin/eudm-ssc-v0"
     assert epsilon_gym.ENV_IDS
@@ -146,7 +129,7 @@ def test_killed_collect_process_resumes(tmp_path):
     import time
 
     cmd = [sys.executable, "-m", "epsilon_gym.cli", "collect", "--agent", "idm", "--episodes", "12",
-           "--chunk-size", "1", "--out", str(tmp_path), "--config", '{"duration": 10}',
+           "--chunk-size", "1", "--out", str(tmp_path), "--env-config", '{"duration": 10}',
            "--no-progress"]
     proc = subprocess.Popen(cmd)
     work = tmp_path / ".epsilon_gym_collect" / "epsilon_gym__highway__idm-v0"
@@ -177,8 +160,8 @@ class _ContinuousZero:
 
 def test_collect_merges_the_agents_env_config(tmp_path):
     register_agent("test-continuous-zero", _ContinuousZero)
-    path = collect(CollectSpec("test-continuous-zero", ENV, episodes=1, env_config={"duration": 1.0}),
-                   tmp_path, progress=False)
+    path = collect(CollectSpec("test-continuous-zero", ENV, episodes=1,
+                               env_config={"duration": 1.0}), tmp_path, progress=False)
     ds = load_dataset(path)
     ep = next(ds.iterate_episodes())
     assert ds.action_space.shape == (2,)

@@ -27,7 +27,7 @@ def test_dagger_grows_its_dataset_with_expert_labels(tiny_root, tmp_path):
     hist = metrics["history"]
     assert [h["round"] for h in hist] == [0, 1, 2]
     assert hist[0]["expert_labels"] == len(demos.first_episodes(2))
-    for prev, cur in zip(hist, hist[1:]):
+    for prev, cur in zip(hist, hist[1:], strict=False):
         assert cur["new_labels"] > 0
         assert cur["expert_labels"] == prev["expert_labels"] + cur["new_labels"]
         assert cur["rollout_episodes"] >= 2
@@ -35,20 +35,24 @@ def test_dagger_grows_its_dataset_with_expert_labels(tiny_root, tmp_path):
         assert len(z["obs"]) == hist[-1]["expert_labels"]
         assert np.bincount(z["round"]).tolist() == [h["new_labels"] for h in hist]
         assert set(np.unique(z["acts"])) <= set(range(9))
-    assert (tmp_path / "model.zip").is_file() and (tmp_path / "rounds" / "round-02" / "model.zip").is_file()
+    assert (tmp_path / "model.zip").is_file()
+    assert (tmp_path / "rounds" / "round-02" / "model.zip").is_file()
     # resume: one more round on top of the stored state
     with pytest.raises(ValueError, match="--resume"):
         run_dagger(ENV, cfg, tmp_path, demos, obs_space, act_space, progress=False)
     cfg3 = {**cfg, "rounds": 3}
-    metrics = run_dagger(ENV, cfg3, tmp_path, demos, obs_space, act_space, resume=True, progress=False)
+    metrics = run_dagger(ENV, cfg3, tmp_path, demos, obs_space, act_space, resume=True,
+                         progress=False)
     assert [h["round"] for h in metrics["history"]] == [0, 1, 2, 3]
     assert json.loads((tmp_path / "dagger" / "history.json").read_text())[-1]["round"] == 3
 
 
 def test_beta_schedules():
-    assert beta_for_round({"beta_schedule": "linear", "beta_start": 0.5, "beta_rounds": 2}, 1) == 0.5
-    assert beta_for_round({"beta_schedule": "linear", "beta_start": 0.5, "beta_rounds": 2}, 3) == 0.0
-    assert beta_for_round({"beta_schedule": "exponential", "beta_start": 1.0, "beta_decay": 0.5}, 3) == 0.25
+    linear = {"beta_schedule": "linear", "beta_start": 0.5, "beta_rounds": 2}
+    assert beta_for_round(linear, 1) == 0.5
+    assert beta_for_round(linear, 3) == 0.0
+    exponential = {"beta_schedule": "exponential", "beta_start": 1.0, "beta_decay": 0.5}
+    assert beta_for_round(exponential, 3) == 0.25
     assert beta_for_round({"beta_schedule": "constant", "beta_start": 0.3}, 9) == 0.3
     with pytest.raises(ValueError, match="beta_schedule"):
         beta_for_round({"beta_schedule": "cosine"}, 1)
@@ -64,8 +68,31 @@ def test_expert_wrapper_under_subproc_vec_env():
         assert all(isinstance(a, int) and 0 <= a < 9 for a in labels)
         for _ in range(7):  # past the 6-step episode end: auto-reset labels in reset_infos
             _, _, dones, infos = venv.step(np.array([4, 4]))  # keep lane, decelerate
-            for done, info, ri in zip(dones, infos, venv.reset_infos):
+            for done, info, ri in zip(dones, infos, venv.reset_infos, strict=True):
                 label = ri[EXPERT_KEY] if done else info[EXPERT_KEY]
                 assert label in range(9)
     finally:
         venv.close()
+
+
+def test_a_mismatched_dagger_resume_is_refused_before_any_file_changes(tiny_root, tmp_path,
+                                                                       capsys):
+    import yaml
+
+    from epsilon_gym.cli import main
+
+    hp = tmp_path / "hp.yml"
+    hp.write_text(yaml.safe_dump({"expert": "idm", "rounds": 1, "episodes_per_round": 1,
+                                  "initial_episodes": 2, "n_envs": 1, "vec_env": "dummy",
+                                  "bc": {"epochs": 2}}))
+    out = tmp_path / "run"
+    common = ["train", "dagger", "--env", ENV, "--dataset", str(tiny_root), "--out", str(out),
+              "--hyperparams", str(hp), "--no-progress"]
+    assert main(common) == 0
+    before = (out / "config.yml").read_text()
+    capsys.readouterr()
+    assert main(common) == 2
+    assert "already holds a DAgger run" in capsys.readouterr().err
+    assert main([*common, "--resume", "--env-config", '{"duration": 4}']) == 2
+    assert "other settings (env_config: " in capsys.readouterr().err
+    assert (out / "config.yml").read_text() == before

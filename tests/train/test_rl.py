@@ -40,10 +40,11 @@ def test_ppo_runs_checkpoints_resumes_and_loads_as_agent(tmp_path):
 
 
 def test_bc_to_ppo_handoff(tiny_root, tmp_path):
-    run_bc(ENV, resolve("bc", ENV, {"epochs": 3}), str(tiny_root), str(tmp_path / "bc"), progress=False)
+    run_bc(ENV, resolve("bc", ENV, {"epochs": 3}), str(tiny_root), str(tmp_path / "bc"),
+           progress=False)
     bc = PPO.load(tmp_path / "bc" / "model.zip")
-    cfg = resolve("ppo", ENV, {**SHORT, "n_envs": 1, "vec_env": "dummy", "freeze_policy_steps": 10_000},
-                  {"n_timesteps": 128})
+    cfg = resolve("ppo", ENV, {**SHORT, "n_envs": 1, "vec_env": "dummy",
+                               "freeze_policy_steps": 10_000}, {"n_timesteps": 128})
     ppo_dir = tmp_path / "ppo"
     run_rl("ppo", ENV, cfg, ppo_dir, init_from=str(tmp_path / "bc" / "model.zip"), progress=False)
     tuned = PPO.load(ppo_dir / "model.zip")
@@ -54,7 +55,8 @@ def test_bc_to_ppo_handoff(tiny_root, tmp_path):
         same = bool((bc_state[key] == tuned_state[key]).all())
         assert same == (not key.startswith(("value_net", "mlp_extractor.value_net"))), key
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        run_rl("ppo", ENV, cfg, tmp_path / "x", init_from=str(tmp_path / "none.zip"), progress=False)
+        run_rl("ppo", ENV, cfg, tmp_path / "x", init_from=str(tmp_path / "none.zip"),
+               progress=False)
     small = resolve("ppo", ENV, {**SHORT, "n_envs": 1, "vec_env": "dummy",
                                  "policy_kwargs": {"net_arch": [32]}}, {"n_timesteps": 64})
     with pytest.raises(ValueError, match="net_arch"):
@@ -79,19 +81,22 @@ def test_train_cli_end_to_end(tiny_root, tmp_path, capsys):
     meta = json.loads((out / "model.json").read_text())
     assert meta["algo"] == "ppo" and meta["trained_by"] == "bc"
     rc = cli_main(["evaluate", "--agent", f"sb3:{out}/model.zip", "--env", ENV, "--seeds", "1000",
-                   "--config", json.dumps(TINY), "--out", str(tmp_path / "eval"), "--workers", "1",
-                   "--no-progress", "--no-plots", "--bootstrap-reps", "10"])
+                   "--env-config", json.dumps(TINY), "--out", str(tmp_path / "eval"),
+                   "--workers", "1", "--no-progress", "--no-plots", "--bootstrap-reps", "10"])
     assert rc == 0 and "sb3:" in capsys.readouterr().out
     # clear errors
-    rc = cli_main(["train", "bc", "--dataset", str(tmp_path / "missing"), "--out", str(tmp_path / "b2")])
+    rc = cli_main(["train", "bc", "--dataset", str(tmp_path / "missing"),
+                   "--out", str(tmp_path / "b2")])
     assert rc == 2 and "does not exist" in capsys.readouterr().err
     rc = cli_main(["train", "bc", "--dataset", str(tiny_root), "--out", str(tmp_path / "b3"),
                    "--env-config", '{"action": {"type": "continuous"}}'])
     assert rc == 2 and "action space" in capsys.readouterr().err
-    rc = cli_main(["train", "ppo", "--out", str(tmp_path / "p"), "--config", str(tmp_path / "no.yml")])
+    rc = cli_main(["train", "ppo", "--out", str(tmp_path / "p"),
+                   "--hyperparams", str(tmp_path / "no.yml")])
     assert rc == 2 and "does not exist" in capsys.readouterr().err
     (tmp_path / "typo.yml").write_text("n_stepz: 3\n")
-    rc = cli_main(["train", "ppo", "--out", str(tmp_path / "p"), "--config", str(tmp_path / "typo.yml")])
+    rc = cli_main(["train", "ppo", "--out", str(tmp_path / "p"),
+                   "--hyperparams", str(tmp_path / "typo.yml")])
     assert rc == 2 and "unknown ppo config key(s) ['n_stepz']" in capsys.readouterr().err
     rc = cli_main(["train", "bc", "--out", str(tmp_path / "p"), "--timesteps", "5"])
     assert rc == 2 and "--timesteps does not apply" in capsys.readouterr().err
@@ -109,7 +114,8 @@ def test_train_cli_end_to_end(tiny_root, tmp_path, capsys):
 ])
 def test_off_policy_runs_and_resumes_with_replay_buffer(tmp_path, algo, extra):
     env_config = {"duration": 5, **({"action": {"type": "continuous"}} if algo == "sac" else {})}
-    user = {"n_envs": 1, "vec_env": "dummy", "checkpoint_freq": 64, "env_config": env_config, **extra}
+    user = {"n_envs": 1, "vec_env": "dummy", "checkpoint_freq": 64, "env_config": env_config,
+            **extra}
     run_rl(algo, ENV, resolve(algo, ENV, user, {"n_timesteps": 64}), tmp_path, progress=False)
     assert (tmp_path / "checkpoints" / "model_replay_buffer_64_steps.pkl").is_file()
     m = run_rl(algo, ENV, resolve(algo, ENV, user, {"n_timesteps": 128}), tmp_path, resume=True,
