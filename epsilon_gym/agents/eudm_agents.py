@@ -2,7 +2,8 @@
 
 Each replans every env step from ``env.unwrapped.perceive()`` and returns the decision's
 first semantic action (``Discrete(9)`` index); ``last_info`` holds the ``Decision`` and its
-timings. They need the env's ``semantic`` action type.
+timings. They need the env's ``semantic`` action type. The planner is built once and
+``reset`` at every episode.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import time
 
 import gymnasium as gym
 
+from ..planners.behaviour import BehaviourPlanner
+from ..planners.decision import Decision
 from .scripted import require_semantic
 
 
@@ -23,16 +26,18 @@ class _PlannerAgent:
         self.env = None
         self.last_info: dict = {}
 
-    def _make_planner(self, seed: int | None):
+    def _make_planner(self) -> BehaviourPlanner:
         raise NotImplementedError
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
         require_semantic(env, self.name)
         self.env = env.unwrapped
-        self.planner = self._make_planner(seed)
+        if self.planner is None:
+            self.planner = self._make_planner()
+        self.planner.reset(seed)
         self.last_info = {}
 
-    def _plan(self, scene):
+    def _plan(self, scene) -> Decision:
         return self.planner.plan(scene)
 
     def act(self, observation, info: dict) -> int:
@@ -51,10 +56,10 @@ class EudmAgent(_PlannerAgent):
 
     name = "eudm"
 
-    def _make_planner(self, seed):
+    def _make_planner(self):
         from ..planners.eudm import EudmPlanner
 
-        return EudmPlanner(use_cfb=True, seed=seed, **self.planner_kwargs)
+        return EudmPlanner(use_cfb=True, **self.planner_kwargs)
 
 
 class EudmNoCfbAgent(_PlannerAgent):
@@ -62,10 +67,10 @@ class EudmNoCfbAgent(_PlannerAgent):
 
     name = "eudm-nocfb"
 
-    def _make_planner(self, seed):
+    def _make_planner(self):
         from ..planners.eudm import EudmPlanner
 
-        return EudmPlanner(use_cfb=False, seed=seed, **self.planner_kwargs)
+        return EudmPlanner(use_cfb=False, **self.planner_kwargs)
 
 
 class EudmOracleAgent(_PlannerAgent):
@@ -73,12 +78,12 @@ class EudmOracleAgent(_PlannerAgent):
 
     name = "eudm-oracle"
 
-    def _make_planner(self, seed):
+    def _make_planner(self):
         from ..planners.eudm import EudmPlanner
 
-        return EudmPlanner(oracle=True, seed=seed, **self.planner_kwargs)
+        return EudmPlanner(oracle=True, **self.planner_kwargs)
 
-    def _plan(self, scene):
+    def _plan(self, scene) -> Decision:
         return self.planner.plan(scene, oracle_state=self.env.oracle_state())
 
 
@@ -87,7 +92,7 @@ class MpdmAgent(_PlannerAgent):
 
     name = "mpdm"
 
-    def _make_planner(self, seed):
+    def _make_planner(self):
         from ..planners.mpdm import MpdmPlanner
 
-        return MpdmPlanner(seed=seed, **self.planner_kwargs)
+        return MpdmPlanner(**self.planner_kwargs)

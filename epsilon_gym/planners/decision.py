@@ -1,4 +1,5 @@
-"""The behaviour planner's output, shared by EUDM, MPDM and the SSC motion planner."""
+"""The behaviour planner's output (``Decision``, its rollouts and scenarios), shared by EUDM,
+MPDM and the SSC motion planner."""
 
 from __future__ import annotations
 
@@ -46,6 +47,16 @@ class AgentRollout:
         return len(self.ids)
 
 
+@dataclass(frozen=True)
+class Scenario:
+    """One imagined future a decision was evaluated in: ``intentions`` maps a key vehicle's id
+    to its lateral intention ("LK", "LCL" or "LCR"); ``probability`` its weight (the scenarios
+    of a decision sum to 1)."""
+
+    intentions: dict[int, str]
+    probability: float
+
+
 @dataclass
 class Decision:
     """A behaviour decision taken on a ``Scene``.
@@ -57,9 +68,10 @@ class Decision:
     ``ego``: the chosen rollout's ego states every ``dt`` [s] (0.2 s);
     ``agents``: the same rollout's other vehicles;
     ``costs``: per evaluated sequence (name -> cost, inf if rejected); ``rejected``: name ->
-    reason; ``scenarios``: list of dicts {"intentions": {vehicle id: "LK"|"LCL"|"LCR"},
-    "probability": float}; ``timing_ms``: name -> milliseconds; ``rollouts``: closed-loop
-    rollouts simulated for this decision.
+    reason; ``scenarios``: the scenarios evaluated, most likely first; ``timing_ms``: planning
+    stage -> milliseconds (always with "total"); ``rollouts``: closed-loop rollouts simulated
+    for this decision; ``fallback``: None for a regular decision, else why it is a degraded one
+    (e.g. every sequence was rejected and the least-bad one was taken).
     """
 
     sequence: list[tuple[str, str]]
@@ -69,10 +81,11 @@ class Decision:
     agents: AgentRollout
     costs: dict[str, float] = field(default_factory=dict)
     rejected: dict[str, str] = field(default_factory=dict)
-    scenarios: list[dict] = field(default_factory=list)
+    scenarios: list[Scenario] = field(default_factory=list)
     timing_ms: dict[str, float] = field(default_factory=dict)
     rollouts: int = 0
     dt: float = 0.2
+    fallback: str | None = None
 
     def times_from(self, now: float) -> np.ndarray:
         """``ego.t`` as seconds from the scene time ``now`` [s]; accepts times that

@@ -1,6 +1,6 @@
 """The CFB belief against the simulator's ground truth: CutIn-v0 drivers that drift toward the
 ego's lane before a cut-in are flagged, lane keepers are not (the belief's lane-keeping model is
-calibrated on this traffic: see ``EudmConfig.cfb_keep_lat_std``)."""
+calibrated on this traffic: see ``EudmConfig().cfb.keep_lat_std``)."""
 
 import gymnasium as gym
 import numpy as np
@@ -15,9 +15,9 @@ def test_drifts_are_flagged_and_lane_keepers_are_not():
     drift, keep, _ = _observe(c, range(3000, 3006))
     assert len(drift) >= 5 and len(keep) > 500
     # by the end of its drift (before the commit) nearly every cut-in driver is branched on
-    assert np.mean(drift >= c.cfb_branch_prob) >= 0.8, drift
+    assert np.mean(drift >= c.cfb.branch_prob) >= 0.8, drift
     # lane keepers (near their lane centre) are almost never
-    assert np.mean(keep >= c.cfb_branch_prob) < 0.01
+    assert np.mean(keep >= c.cfb.branch_prob) < 0.01
 
 
 def test_heading_noise_of_the_scene_keeps_lane_keepers_calm():

@@ -47,9 +47,24 @@ def test_oracle_sees_true_cut_in_intentions():
         obs, _, term, trunc, info = env.step(agent.act(obs, info))
         d = agent.last_info["decision"]
         assert len(d.scenarios) == 1
-        for vid, lat in d.scenarios[0]["intentions"].items():
+        for vid, lat in d.scenarios[0].intentions.items():
             assert lat == names[int(truth[vid])]
             seen_cut_in |= lat != "LK"
         if term or trunc or seen_cut_in:
             break
     assert seen_cut_in
+
+
+def test_agent_keeps_its_planner_and_resets_it_per_episode():
+    env = gym.make("epsilon_gym/CutIn-v0", config={"duration": 2.0})
+    agent = make_agent("eudm")
+    obs, info = env.reset(seed=3)
+    agent.reset(env, seed=3)
+    planner = agent.planner
+    agent.act(obs, info)
+    assert len(planner.tracker.ids) and planner.memory is not None
+    obs, info = env.reset(seed=4)
+    agent.reset(env, seed=4)
+    assert agent.planner is planner and planner.seed == 4
+    assert len(planner.tracker.ids) == 0 and len(planner.belief.ids) == 0
+    assert planner.memory is None and planner.lc_target == -1

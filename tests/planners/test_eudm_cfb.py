@@ -3,8 +3,9 @@
 import numpy as np
 
 from epsilon_gym.planners.eudm import EudmConfig, cfb
-from epsilon_gym.planners.eudm.world import perceive, select_key_vehicles
-from epsilon_gym.testing import make_lane_scene as make_scene
+from epsilon_gym.planners.eudm.key_vehicles import select_key_vehicles
+from epsilon_gym.planners.eudm.perception import perceive
+from epsilon_gym.testing import make_scene
 from epsilon_gym.traffic.state import KEEP, LEFT, RIGHT
 
 
@@ -74,9 +75,9 @@ def test_scenario_count_is_bounded():
               for ln, ds, s in ((0, 10, -1), (2, 12, 1), (0, -12, -1), (2, -15, 1), (0, 30, -1))]
     scene, c, p, probs, key = _setup(agents, ego_lane=1)
     intents, prob = cfb.scenarios(probs[key], cfb.assess(scene, p, key, probs[key], c), c)
-    assert 1 <= len(prob) <= c.cfb_max_scenarios
+    assert 1 <= len(prob) <= c.cfb.max_scenarios
     branched = (intents != intents[0]).any(axis=0).sum()
-    assert branched <= c.cfb_max_risky
+    assert branched <= c.cfb.max_risky
 
 
 def test_policy_value_penalises_the_worst_likely_branch():
@@ -104,7 +105,7 @@ def test_tracked_belief_rises_fast_and_fades_with_evidence():
 
 
 def test_noise_alone_does_not_raise_a_lane_keepers_belief():
-    c = EudmConfig(cfb_heading_std=0.02)
+    c = EudmConfig.from_dict({"cfb": {"heading_std": 0.02}})
     rng = np.random.default_rng(0)
     belief = cfb.IntentionBelief(c)
     worst = 0.0

@@ -24,7 +24,7 @@ EXPECTED = {
 def test_counts_and_sequences(ongoing, count):
     lat, lon = enumerate_sequences(ongoing, 5)
     assert lat.shape == (count, 5) and lon.shape == (count,)
-    names = {sequence_name(a, o) for a, o in zip(lat, lon)}
+    names = {sequence_name(a, o) for a, o in zip(lat, lon, strict=True)}
     assert len(names) == count  # no duplicates
     for letter in "AMD":
         got = {n.split("/")[0] for n in names if n.endswith("/" + letter)}
@@ -32,16 +32,16 @@ def test_counts_and_sequences(ongoing, count):
     assert np.all(lat[:, 0] == ongoing)  # ongoing action kept in the first layer
     switches = (np.diff(lat, axis=1) != 0).sum(axis=1)
     assert switches.max() <= 1
-    adjacent = {(int(a), int(b)) for row in lat for a, b in zip(row[:-1], row[1:])}
+    adjacent = {(int(a), int(b)) for row in lat for a, b in zip(row[:-1], row[1:], strict=True)}
     assert (LEFT, RIGHT) not in adjacent and (RIGHT, LEFT) not in adjacent
 
 
 def test_classify():
     lat = np.array([[0, 0, 1, 1, 1], [1, 1, 0, 0, 0], [0, 0, 0, 0, 0], [2, 2, 2, 2, 2]])
     c = classify(lat)
-    assert c["direction"].tolist() == [LEFT, LEFT, KEEP, RIGHT]
-    assert c["change_layer"].tolist() == [2, 0, -1, 0]
-    assert c["cancel"].tolist() == [False, True, False, False]
+    assert c.direction.tolist() == [LEFT, LEFT, KEEP, RIGHT]
+    assert c.change_layer.tolist() == [2, 0, -1, 0]
+    assert c.cancel.tolist() == [False, True, False, False]
 
 
 def test_decision_points_and_steps():

@@ -5,9 +5,10 @@ import pytest
 
 from epsilon_gym.planners.eudm import EudmConfig
 from epsilon_gym.planners.eudm.dcp_tree import enumerate_sequences, layer_durations, layer_steps
+from epsilon_gym.planners.eudm.key_vehicles import key_world
+from epsilon_gym.planners.eudm.perception import perceive
 from epsilon_gym.planners.eudm.rollout import EgoPlan, plan_lanes, simulate
-from epsilon_gym.planners.eudm.world import key_world, perceive
-from epsilon_gym.testing import make_lane_scene as make_scene
+from epsilon_gym.testing import make_scene
 from epsilon_gym.traffic.ego_control import EGO_PARAMS, MAINTAIN
 from epsilon_gym.traffic.state import KEEP
 
@@ -29,11 +30,12 @@ def test_single_scene_matches_hand_computed_idm():
     dts, layer = layer_steps(layer_durations(0.0), 0.2)
     ro = simulate(scene.road, world, plan, np.array([[1]]), dts, layer, v_ref=30.0, rss_lane=1)
 
-    ag = c.agent_params
+    ag = c.agents.params
     xe, ve, xl, vl = scene.ego.x, 25.0, scene.x[0], 20.0
     for k, dt in enumerate(dts):
         gap = xl - xe - 5.0
-        ae = _idm(ve, 25.0, gap, ve - vl, EGO_PARAMS["a"], EGO_PARAMS["b"], EGO_PARAMS["T"], EGO_PARAMS["s0"])
+        ae = _idm(ve, 25.0, gap, ve - vl, EGO_PARAMS["a"], EGO_PARAMS["b"], EGO_PARAMS["T"],
+                  EGO_PARAMS["s0"])
         al = _idm(vl, 20.0, 1e9, 0.0, ag["a"], ag["b"], ag["T"], ag["s0"])  # free road, v0 = v
         xe, xl = xe + ve * dt, xl + vl * dt  # forward Euler: position from the old speed
         ve, vl = max(ve + ae * dt, 0.0), max(vl + al * dt, 0.0)
@@ -65,7 +67,7 @@ def test_shared_prefixes_equal_independent_rollouts():
 
 
 def test_planning_road_keeps_every_reachable_lane():
-    from epsilon_gym.planners.eudm.world import planning_road
+    from epsilon_gym.planners.eudm.key_vehicles import planning_road
     from epsilon_gym.traffic.road import Lane, RoadGeometry, straight_highway
 
     assert len(planning_road(straight_highway(4), np.array([0, 1]), {})) == 4  # MOBIL may chain

@@ -3,7 +3,7 @@
 import numpy as np
 
 from epsilon_gym.planners.mpdm import MpdmPlanner
-from epsilon_gym.testing import make_lane_scene as make_scene
+from epsilon_gym.testing import make_scene
 from epsilon_gym.traffic.ego_control import ACCELERATE, split_action
 from epsilon_gym.traffic.state import KEEP, LEFT
 

@@ -1,9 +1,8 @@
 """EUDM behaviour planner (DCP-tree + conditional focused branching) on ``traffic/``.
 
-Modules: ``config`` (EudmConfig), ``dcp_tree`` (policy tree, decision points), ``world``
-(perception features, tracking, key vehicles), ``cfb`` (intention belief, safety assessment,
-scenarios, policy value), ``rollout`` (batched closed-loop simulation), ``cost`` (EPSILON's cost
-terms), ``planner`` (EudmPlanner).
+Modules: ``config``, ``perception``, ``key_vehicles``, ``dcp_tree``, ``cfb``, ``rollout``,
+``cost``, ``outcome`` (evaluations -> ``Decision``), ``planner`` (``EudmPlanner``); the module
+map and the design are in docs/design/eudm.md.
 """
 
 from .config import EudmConfig

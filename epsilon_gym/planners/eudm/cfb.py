@@ -1,48 +1,7 @@
-"""Conditional focused branching (CFB): which other drivers' hidden lateral intentions the ego
-branches on, and how a policy is valued over the resulting scenarios.
-
-EPSILON describes CFB only in words (never released); this is the project's design.
-
-1. **Belief** over each perceived vehicle's lateral intention {LK, LCL, LCR}: a Bayes filter
-   (hidden Markov model) over the three hypotheses, fed at every call with the vehicle's
-   offset d from its nearest lane centre and lateral speed d_dot (left-positive). It is a soft,
-   noise-aware version of EPSILON's rule (LCL iff d > 0.4 m and d_dot > 0.35 m/s), calibrated on
-   this project's traffic (``python -m epsilon_gym.bench.calibration``): lane keeping
-   explains a lateral speed that brings the car back to its centre, d_dot ~ N(-d / 1.5 s,
-   sigma_K^2), where sigma_K is small at the centre (``cfb_keep_lat_std`` 0.03 m/s: settled
-   simulated lane keepers drift away from their centre at under 0.002 m/s 99 % of the time,
-   so 0.03 m/s leaves room for a less regular traffic), grows with
-   |d| / 1.5 s while the car is moving back (``cfb_return_spread``) and, for
-   ``cfb_settle_time`` after a car arrived in its lane, by ``cfb_settle_lat_std`` (the
-   overshoot that ends a lane change); a lane change has d_dot ~ N(+-1 m/s, 0.6^2) toward its
-   side, and a lateral speed away from that side is judged with lane keeping's spread (so a
-   drift to one side is not also read as a lane change to the other). Perception noise enters
-   both variances: the lateral-speed std (heading noise, the scene's ``heading_std`` plus
-   ``cfb_heading_std``, x speed, fused with the tracked offset difference, whose std comes
-   from ``scene.position_std``) and the offset's ``position_std`` / 1.5 s. So a sharp cut-in
-   is believed at once and so is, without sensor noise, the slow drift (0.1-0.3 m/s) that
-   precedes one, while noise that a hard rule would flip on only moves the belief a little.
-   Tracks (by id) carry the belief over time with transition rates (a lane keeper starts a change at ``cfb_start_rate``, a
-   change ends after ``cfb_lc_duration`` on average); a new track starts from the prior
-   (``cfb_prior`` per available side); a vehicle whose nearest lane changed restarts.
-   Unavailable sides always get 0.
-2. **Preliminary safety assessment** (open loop, per key vehicle and intention, vectorised):
-   the vehicle moves at constant speed and laterally toward its intended lane centre at
-   max(|d_dot|, 1 m/s); the ego drives at constant speed in its lane, or in a neighbour lane
-   from t = 1 s (its candidate lane changes). A conflict's severity on an ego lane is
-   clip(1 - gap / (v T_c + s0), 0, 1) while the vehicle's body reaches into that lane (gap:
-   bumper gap, T_c = ``cfb_conflict_headway``). A vehicle is *risky* when some intention j with
-   p_j >= ``cfb_branch_prob`` changes the severity on some ego lane by >= ``cfb_min_severity``
-   relative to its most likely intention; its risk is max_j p_j * |delta severity|.
-3. **Branching**: the ``cfb_max_risky`` riskiest vehicles are branched over their intentions with
-   p >= ``cfb_branch_prob``; every other vehicle keeps its most likely intention. Scenario
-   probability = product of the branched vehicles' probabilities; the ``cfb_max_scenarios`` most
-   probable are kept and renormalised (the most likely first).
-4. **Policy value**: V = sum_s p_s C_s + lambda max(0, max_{s: p_s >= p_min} S_s - sum_s p_s S_s),
-   with C the EUDM cost and S its safety (RSS) part: safety is judged on the worst likely
-   branch (unlikely ones count in expectation), efficiency and navigation in expectation, so
-   one likely cut-in the ego ignores cannot hide behind a low average. A strict-check collision in any branched scenario rejects the sequence.
-"""
+"""Conditional focused branching (CFB, this project's design): a Bayes filter over each
+vehicle's lateral intention, the open-loop safety assessment that picks the risky vehicles, the
+scenarios branched over their intentions, and the policy value over those scenarios
+(docs/design/eudm.md, "Conditional focused branching")."""
 
 from __future__ import annotations
 
@@ -55,13 +14,14 @@ from ...traffic.neighbours import OVERLAP_MIN
 from ...traffic.scene import Scene
 from ...traffic.state import KEEP, LEFT, RIGHT
 from .config import EudmConfig
-from .world import Perception, intention_targets
+from .perception import Perception, intention_targets
 
 
 def rule_intentions(p: Perception, c: EudmConfig) -> np.ndarray:
     """EPSILON's deterministic rule (one intention per vehicle, (n,))."""
-    left = (p.d > c.lat_offset_th) & (p.d_dot > c.lat_vel_th) & p.left_ok
-    right = (p.d < -c.lat_offset_th) & (p.d_dot < -c.lat_vel_th) & p.right_ok
+    r = c.intention_rule
+    left = (p.d > r.lat_offset_th) & (p.d_dot > r.lat_vel_th) & p.left_ok
+    right = (p.d < -r.lat_offset_th) & (p.d_dot < -r.lat_vel_th) & p.right_ok
     return np.where(left, LEFT, np.where(right, RIGHT, KEEP)).astype(np.int64)
 
 
@@ -75,12 +35,12 @@ def one_hot(intentions: np.ndarray) -> np.ndarray:
 def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> np.ndarray:
     """Likelihood (n, 3) of each vehicle's observed lateral speed under (LK, LCL, LCR); 0 for
     a side without a lane."""
-    tau = c.cfb_return_time
+    tau = c.cfb.return_time
     obs_var = p.d_dot_std**2 + (position_std / tau) ** 2
-    settle = c.cfb_settle_lat_std * np.exp(-p.lane_age / c.cfb_settle_time)
-    returning = np.where(p.d * p.d_dot < 0.0, c.cfb_return_spread * p.d / tau, 0.0)
-    var_k = c.cfb_keep_lat_std**2 + returning**2 + settle**2 + obs_var
-    var_lc = c.cfb_lc_lat_std**2 + obs_var
+    settle = c.cfb.settle_lat_std * np.exp(-p.lane_age / c.cfb.settle_time)
+    returning = np.where(p.d * p.d_dot < 0.0, c.cfb.return_spread * p.d / tau, 0.0)
+    var_k = c.cfb.keep_lat_std**2 + returning**2 + settle**2 + obs_var
+    var_lc = c.cfb.lc_lat_std**2 + obs_var
 
     def gauss(x, mean, var):
         return np.exp(-0.5 * (x - mean) ** 2 / var) / np.sqrt(var)
@@ -89,7 +49,8 @@ def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> n
 
     def lane_change(v):  # v: lateral speed toward the side; moving the other way decays like LK
         away = np.minimum(v, 0.0)
-        return gauss(np.maximum(v, 0.0), c.cfb_lc_lat_speed, var_lc) * np.exp(-0.5 * away**2 / var_k)
+        return (gauss(np.maximum(v, 0.0), c.cfb.lc_lat_speed, var_lc)
+                * np.exp(-0.5 * away**2 / var_k))
 
     ll = np.where(p.left_ok, lane_change(p.d_dot), 0.0)
     lr = np.where(p.right_ok, lane_change(-p.d_dot), 0.0)
@@ -98,8 +59,8 @@ def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> n
 
 def prior_belief(p: Perception, c: EudmConfig) -> np.ndarray:
     """(n, 3) prior: ``cfb_prior`` per available side."""
-    pl = np.where(p.left_ok, c.cfb_prior, 0.0)
-    pr = np.where(p.right_ok, c.cfb_prior, 0.0)
+    pl = np.where(p.left_ok, c.cfb.prior, 0.0)
+    pr = np.where(p.right_ok, c.cfb.prior, 0.0)
     return np.column_stack([1.0 - pl - pr, pl, pr])
 
 
@@ -130,12 +91,14 @@ class IntentionBelief:
             pos = np.clip(np.searchsorted(self.ids, ids), 0, len(self.ids) - 1)
             prev = self.data[pos]
             gap = scene.time - prev[:, 0]
-            seen = (self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap) & (prev[:, 1] == p.lane)
+            seen = ((self.ids[pos] == ids) & (gap >= 0) & (gap <= self.max_gap)
+                    & (prev[:, 1] == p.lane))
             dt = np.where(seen, gap, 0.0)[:, None]
-            start = 1.0 - np.exp(-c.cfb_start_rate * dt)  # K -> L and K -> R each
-            end = 1.0 - np.exp(-dt / c.cfb_lc_duration)  # L -> K, R -> K
+            start = 1.0 - np.exp(-c.cfb.start_rate * dt)  # K -> L and K -> R each
+            end = 1.0 - np.exp(-dt / c.cfb.lc_duration)  # L -> K, R -> K
             b = prev[:, 2:]
-            pred = np.column_stack([b[:, 0] * (1.0 - 2.0 * start[:, 0]) + (b[:, 1] + b[:, 2]) * end[:, 0],
+            pred = np.column_stack([b[:, 0] * (1.0 - 2.0 * start[:, 0])
+                                    + (b[:, 1] + b[:, 2]) * end[:, 0],
                                     b[:, 1] * (1.0 - end[:, 0]) + b[:, 0] * start[:, 0],
                                     b[:, 2] * (1.0 - end[:, 0]) + b[:, 0] * start[:, 0]])
             pred = np.where(prior > 0, pred, 0.0)
@@ -168,7 +131,7 @@ def assess(scene: Scene, p: Perception, key: np.ndarray, probs: np.ndarray,
     side = [ego_lane, road.left_ids[ego_lane], road.right_ids[ego_lane]]
     ego_c = np.array([0.0, width, -width])  # ego-lane-frame centres of the ego's lanes
     ego_ok = np.array([True, side[1] >= 0, side[2] >= 0])
-    t = np.arange(0.0, c.horizon + 1e-9, dt)
+    t = np.arange(0.0, c.tree.horizon + 1e-9, dt)
     if m == 0:
         return Assessment(np.zeros((0, 3, 3)), np.zeros(0), np.zeros((0, 3), dtype=bool))
     vi = key + 1  # index in the perception world
@@ -177,7 +140,7 @@ def assess(scene: Scene, p: Perception, key: np.ndarray, probs: np.ndarray,
     intents = np.array([KEEP, LEFT, RIGHT])
     tgt = intention_targets(lane[:, None], intents[None, :], road)  # (m, 3)
     centre = d_on_ego[:, None] - p.frame.d[vi[:, None], tgt]  # target centre, ego frame
-    u = np.maximum(np.abs(p.d_dot[key]), c.cfb_min_lat_speed)[:, None, None]
+    u = np.maximum(np.abs(p.d_dot[key]), c.cfb.min_lat_speed)[:, None, None]
     delta = (centre - d_on_ego[:, None])[:, :, None]
     y = d_on_ego[:, None, None] + np.sign(delta) * np.minimum(np.abs(delta), u * t)  # (m, 3, T)
     reach = 0.5 * (width + scene.width[key]) - OVERLAP_MIN
@@ -186,44 +149,47 @@ def assess(scene: Scene, p: Perception, key: np.ndarray, probs: np.ndarray,
     vo = p.speed[key]
     rel = p.ds[key][:, None] + (vo[:, None] - ve) * t  # (m, T) centre distance ahead
     half = 0.5 * (scene.length[key] + scene.ego.length)[:, None]
-    s0 = float(c.agent_params.get("s0", 2.0))
-    need_front = ve * c.cfb_conflict_headway + s0
-    need_rear = vo[:, None] * c.cfb_conflict_headway + s0
+    s0 = float(c.agents.params.get("s0", 2.0))
+    need_front = ve * c.cfb.conflict_headway + s0
+    need_rear = vo[:, None] * c.cfb.conflict_headway + s0
     gap = np.abs(rel) - half
     sev_t = np.where(rel >= 0, np.clip(1.0 - gap / need_front, 0.0, 1.0),
                      0.5 * np.clip(1.0 - gap / need_rear, 0.0, 1.0))  # (m, T)
-    ego_there = (t[:, None] >= np.where(np.arange(3) == 0, 0.0, c.layer_time)[None, :]) & ego_ok
+    ego_from = np.where(np.arange(3) == 0, 0.0, c.tree.layer_time)  # [s] ego in that lane from
+    ego_there = (t[:, None] >= ego_from[None, :]) & ego_ok
     sev = (inside * sev_t[:, None, :, None] * ego_there[None, None]).max(axis=2)  # (m, 3, E)
     ml = np.argmax(probs, axis=1)
     change = np.abs(sev - sev[np.arange(m), ml][:, None, :]).max(axis=2)  # (m, 3)
-    options = probs >= c.cfb_branch_prob
+    options = probs >= c.cfb.branch_prob
     options[np.arange(m), ml] = True
-    worth = options & (change >= c.cfb_min_severity)
+    worth = options & (change >= c.cfb.min_severity)
     risk = np.where(worth, probs * change, 0.0).max(axis=1)
     return Assessment(sev, risk, options)
 
 
-def scenarios(probs: np.ndarray, assessment: Assessment, c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
+def scenarios(probs: np.ndarray, assessment: Assessment,
+              c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
     """Scenario intentions (S, m) of the key vehicles and probabilities (S,), most likely first."""
     m = len(probs)
     ml = np.argmax(probs, axis=1) if m else np.zeros(0, dtype=np.int64)
     risky = np.flatnonzero(assessment.risk > 0)
-    risky = risky[np.argsort(-assessment.risk[risky], kind="stable")][: c.cfb_max_risky]
+    risky = risky[np.argsort(-assessment.risk[risky], kind="stable")][: c.cfb.max_risky]
     if len(risky) == 0:
         return ml[None, :].copy(), np.ones(1)
     choices = [np.flatnonzero(assessment.options[i]) for i in risky]
     combos = np.array(list(itertools.product(*choices)), dtype=np.int64)  # (C, r) <= 9 rows
     pr = np.prod(probs[risky[None, :], combos], axis=1)
-    order = np.argsort(-pr, kind="stable")[: c.cfb_max_scenarios]
+    order = np.argsort(-pr, kind="stable")[: c.cfb.max_scenarios]
     out = np.repeat(ml[None, :], len(order), axis=0)
     out[:, risky] = combos[order]
     pr = pr[order]
     return out, pr / pr.sum()
 
 
-def policy_value(total: np.ndarray, safety: np.ndarray, prob: np.ndarray, c: EudmConfig) -> np.ndarray:
+def policy_value(total: np.ndarray, safety: np.ndarray, prob: np.ndarray,
+                 c: EudmConfig) -> np.ndarray:
     """V (Q,) from per-scenario costs (S, Q) and scenario probabilities (S,)."""
     expected = prob @ total
-    likely = prob >= min(c.cfb_risk_prob, prob.max())
+    likely = prob >= min(c.cfb.risk_prob, prob.max())
     worst = safety[likely].max(axis=0)
-    return expected + c.cfb_risk_weight * np.maximum(worst - prob @ safety, 0.0)
+    return expected + c.cfb.risk_weight * np.maximum(worst - prob @ safety, 0.0)

@@ -1,22 +1,6 @@
-"""EPSILON's EUDM cost, vectorised over the rollout batch (weights in ``EudmConfig``).
-
-Per layer i (duration t_i, weight w_i = t_i * discount^i), on the ego state at the layer end:
-
-- efficiency E = (E1 + E2) / 2: E1 = 0.3 (v_d - v) if v < v_d, 0.03 (v - v_d - 1) if
-  v > v_d + 1; E2 (leader on the ego's target lane within 120 m, v < v_d, v_lead < v_d) =
-  max(0.4, (120 - gap) / 120) * (0.02 max(v - v_lead, 0) + 0.1 (v_d - v_lead));
-- safety S = (S1 + S2) / 2: S1 sums over the layer's 0.2 s samples and agents the RSS
-  violations, TooFast 0.5 v 10^(0.25 |v - v_up|), TooSlow 0.6 v 10^(0.35 |v - v_low|) (the
-  excess is capped at ``rss_max_excess`` to keep costs finite); S2 (forbidden lanes) is 0 here;
-- navigation N = N1: every layer of a lane-change sequence costs max(10, v) * 0.015 (left),
-  0.06 (right) or 8.0 (a cancel).
-
-The sequence cost is sum_i (E + S + N) w_i + tail, tail = ``tail_speed_cost`` max(v_d - v_T, 0)
-on the final ego speed v_T (EPSILON has a tail-cost slot it never fills; without it the 5 s
-horizon does not see how long a slow ego takes to recover). RSS runs in the Frenet frame of the ego's lane at
-the plan start (lateral check first, then the longitudinal bound for the pair). A strict check
-(boxes inflated by ``inflation``) at every sample finds collisions, which reject a sequence.
-"""
+"""EPSILON's EUDM cost, vectorised over the rollout batch: efficiency, RSS safety and
+navigation per layer, discounted, plus a tail cost; a strict collision check rejects a sequence
+(weights in ``EudmConfig.cost``; docs/design/eudm.md, "Cost")."""
 
 from __future__ import annotations
 
@@ -31,10 +15,11 @@ from .rollout import Rollout
 
 @dataclass
 class Costs:
-    """Per batch row (B,): ``total`` discounted cost, its ``efficiency`` (incl. the tail), ``safety`` and
-    ``navigation`` parts, ``collision_step`` (first sample index with a strict-check overlap,
-    -1 if none), ``collision_with`` (agent index in the world, -1), ``collision_time`` [s]
-    (inf if none), ``rss_violations`` (count of unsafe samples x agents)."""
+    """Per batch row (B,): ``total`` discounted cost, its ``efficiency`` (incl. the tail),
+    ``safety`` and ``navigation`` parts, ``collision_step`` (first sample index with a
+    strict-check overlap, -1 if none), ``collision_with`` (agent index in the world, -1),
+    ``collision_time`` [s] (inf if none), ``rss_violations`` (count of unsafe samples x
+    agents)."""
 
     total: np.ndarray
     efficiency: np.ndarray
@@ -54,23 +39,24 @@ def layer_weights(durations: np.ndarray, discount: float) -> np.ndarray:
 def efficiency_cost(v: np.ndarray, v_d: float, lead_gap: np.ndarray, lead_speed: np.ndarray,
                     c: EudmConfig) -> np.ndarray:
     """E = (E1 + E2) / 2 for ego speeds ``v`` [m/s] and leader gap [m] / speed (same shapes)."""
-    e1 = np.where(v < v_d, c.lack_speed_cost * (v_d - v),
-                  np.where(v > v_d + c.speed_tolerate_gap,
-                           c.over_speed_cost * (v - v_d - c.speed_tolerate_gap), 0.0))
+    e1 = np.where(v < v_d, c.cost.lack_speed * (v_d - v),
+                  np.where(v > v_d + c.cost.speed_tolerate_gap,
+                           c.cost.over_speed * (v - v_d - c.cost.speed_tolerate_gap), 0.0))
     vl = np.nan_to_num(lead_speed, nan=np.inf)
-    blocked = (lead_gap < c.leading_distance_th) & (v < v_d) & (vl < v_d)
-    ratio = np.maximum(c.min_distance_ratio, (c.leading_distance_th - lead_gap) / c.leading_distance_th)
+    blocked = (lead_gap < c.cost.leading_distance_th) & (v < v_d) & (vl < v_d)
+    th = c.cost.leading_distance_th
+    ratio = np.maximum(c.cost.min_distance_ratio, (th - lead_gap) / th)
     vl = np.where(blocked, vl, 0.0)
-    e2 = np.where(blocked, ratio * (c.blocked_by_leader_cost * np.maximum(v - vl, 0.0)
-                                    + c.leader_blocked_desired_cost * (v_d - vl)), 0.0)
+    e2 = np.where(blocked, ratio * (c.cost.blocked_by_leader * np.maximum(v - vl, 0.0)
+                                    + c.cost.leader_blocked_desired * (v_d - vl)), 0.0)
     return 0.5 * (e1 + e2)
 
 
 def _closure(u: np.ndarray, c: EudmConfig) -> np.ndarray:
     """Worst-case lateral distance [m] covered toward the other vehicle by one moving toward it
     at u [m/s]: accelerate a_lat,max for rho, then brake at b_lat,min (RSS)."""
-    u_rho = u + c.rss_rho * c.rss_a_lat_max
-    return 0.5 * (u + u_rho) * c.rss_rho + np.sign(u_rho) * u_rho * u_rho / (2.0 * c.rss_b_lat_min)
+    u_rho = u + c.rss.rho * c.rss.a_lat_max
+    return 0.5 * (u + u_rho) * c.rss.rho + np.sign(u_rho) * u_rho * u_rho / (2.0 * c.rss.b_lat_min)
 
 
 def rss_step_cost(ro: Rollout, c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -84,11 +70,11 @@ def rss_step_cost(ro: Rollout, c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
     we, wo = ro.width[0], ro.width[1:]
     dd = do - de
     toward = np.where(dd >= 0, 1.0, -1.0)  # unit vector from ego to agent (lateral)
-    d_safe = c.rss_mu + np.maximum(0.0, _closure(ue * toward, c) + _closure(-uo * toward, c))
+    d_safe = c.rss.mu + np.maximum(0.0, _closure(ue * toward, c) + _closure(-uo * toward, c))
     lat_unsafe = np.abs(dd) - 0.5 * (we + wo) <= d_safe
     ahead = so >= se
     gap = np.where(ahead, so - se, se - so) - 0.5 * (le + lo)
-    rho, amax, bmin, bmax = c.rss_rho, c.rss_a_lon_max, c.rss_b_lon_min, c.rss_b_lon_max
+    rho, amax, bmin, bmax = c.rss.rho, c.rss.a_lon_max, c.rss.b_lon_min, c.rss.b_lon_max
     # agent ahead: largest ego speed whose RSS distance fits the gap
     qa = 1.0 / (2.0 * bmin)
     qb = rho + amax * rho / bmin
@@ -101,12 +87,14 @@ def rss_step_cost(ro: Rollout, c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
     v_low = np.sqrt(2.0 * bmax * np.maximum(d_other - gap, 0.0))
     too_fast = lat_unsafe & ahead & (ve > v_up)
     too_slow = lat_unsafe & ~ahead & (ve < v_low)
-    cap = c.rss_max_excess
-    off = c.rss_cost_offset
-    cost = np.where(too_fast, c.rss_too_fast_cost * ve
-                    * (10.0 ** (c.rss_too_fast_exp * np.minimum(np.abs(ve - v_up), cap)) - off), 0.0)
-    cost += np.where(too_slow, c.rss_too_slow_cost * ve
-                     * (10.0 ** (c.rss_too_slow_exp * np.minimum(np.abs(ve - v_low), cap)) - off), 0.0)
+    cap = c.cost.rss_max_excess
+    off = c.cost.rss_cost_offset
+    cost = np.where(too_fast, c.cost.rss_too_fast * ve
+                    * (10.0 ** (c.cost.rss_too_fast_exp * np.minimum(np.abs(ve - v_up), cap))
+                       - off), 0.0)
+    cost += np.where(too_slow, c.cost.rss_too_slow * ve
+                     * (10.0 ** (c.cost.rss_too_slow_exp * np.minimum(np.abs(ve - v_low), cap))
+                        - off), 0.0)
     return cost.sum(axis=-1), (too_fast | too_slow).sum(axis=-1)
 
 
@@ -119,8 +107,8 @@ def strict_collisions(ro: Rollout, c: EudmConfig) -> tuple[np.ndarray, np.ndarra
     partner = np.full(b, -1, dtype=np.int64)
     if n < 2:
         return first, partner
-    le, lo = ro.length[0] + c.inflation, ro.length[1:] + c.inflation
-    we, wo = ro.width[0] + c.inflation, ro.width[1:] + c.inflation
+    le, lo = ro.length[0] + c.collision.inflation, ro.length[1:] + c.collision.inflation
+    we, wo = ro.width[0] + c.collision.inflation, ro.width[1:] + c.collision.inflation
     r = 0.5 * (np.hypot(le, we) + np.hypot(lo, wo))
     dx = x[..., 1:] - x[..., :1]
     dy = y[..., 1:] - y[..., :1]
@@ -144,9 +132,10 @@ def navigation_cost(v: np.ndarray, direction: np.ndarray, cancel: np.ndarray,
                     c: EudmConfig) -> np.ndarray:
     """N1 per layer end (H, B): ego speeds ``v``; per row lane-change ``direction`` (0 none,
     1 left, 2 right) and ``cancel`` flags (B,)."""
-    unit = np.where(cancel, c.cancel_cost,
-                    np.where(direction == 1, c.lc_left_cost, np.where(direction == 2, c.lc_right_cost, 0.0)))
-    return np.maximum(c.lc_cost_speed_floor, v) * unit
+    unit = np.where(cancel, c.cost.cancel,
+                    np.where(direction == 1, c.cost.lc_left,
+                             np.where(direction == 2, c.cost.lc_right, 0.0)))
+    return np.maximum(c.cost.lc_cost_speed_floor, v) * unit
 
 
 def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarray,
@@ -156,7 +145,7 @@ def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarr
     ends = np.flatnonzero(np.r_[layer[1:] != layer[:-1], True]) + 1  # sample index of layer ends
     starts = np.r_[0, ends[:-1]]  # first step of each layer (step index = sample index - 1)
     v_end = ro.speed[ends, :, 0]
-    w = layer_weights(durations, c.discount)[:, None]
+    w = layer_weights(durations, c.cost.discount)[:, None]
     eff = efficiency_cost(v_end, v_d, ro.lead_gap, ro.lead_speed, c)
     rss, viol = rss_step_cost(ro, c)
     s1 = np.add.reduceat(rss, starts, axis=0)
@@ -165,7 +154,7 @@ def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarr
     first, partner = strict_collisions(ro, c)
     t_col = np.where(first >= 0, ro.t[np.maximum(first, 0)], np.inf)
     eff_t, saf_t, nav_t = (eff * w).sum(0), (safety * w).sum(0), (nav * w).sum(0)
-    eff_t = eff_t + c.tail_speed_cost * np.maximum(v_d - v_end[-1], 0.0)
+    eff_t = eff_t + c.cost.tail_speed * np.maximum(v_d - v_end[-1], 0.0)
     return Costs(total=eff_t + saf_t + nav_t, efficiency=eff_t, safety=saf_t, navigation=nav_t,
                  collision_step=first, collision_with=partner, collision_time=t_col,
                  rss_violations=viol.sum(0))

@@ -1,15 +1,8 @@
-"""DCP-tree: EPSILON's domain-specific closed-loop policy tree over semantic actions.
-
-A sequence is one lateral action per layer (``KEEP``/``LEFT``/``RIGHT`` = 0/1/2) plus one
-longitudinal action (``ACCELERATE``/``MAINTAIN``/``DECELERATE`` = 0/1/2) constant over the
-sequence. The first layer holds the ongoing lateral action; the lateral action switches at most
-once, never in the first layer; sequences with an adjacent LEFT<->RIGHT switch are pruned. That
-gives 9 x 3 = 27 sequences from lane keeping and 5 x 3 = 15 during a lane change.
-
-Time: layers are ``layer_time`` (1 s) long and aligned to absolute decision points (multiples of
-``layer_time``), so the first layer lasts the time left to the next decision point, in
-(0, layer_time]. Each layer is cut into ``step_time`` (0.2 s) steps, a shorter remainder first.
-"""
+"""DCP-tree: EPSILON's domain-specific closed-loop policy tree over semantic actions, layer
+timing aligned to absolute decision points, and the previous plan's ongoing action
+(docs/design/eudm.md, "DCP-tree and the lane-change state"). Lateral actions
+``KEEP``/``LEFT``/``RIGHT`` = 0/1/2, longitudinal ``ACCELERATE``/``MAINTAIN``/``DECELERATE`` =
+0/1/2 (constant over a sequence)."""
 
 from __future__ import annotations
 
@@ -54,10 +47,19 @@ def sequence_pairs(lat_row, lon: int) -> list[tuple[str, str]]:
     return [(LAT_NAMES[int(a)], LONGITUDINAL_NAMES[int(lon)]) for a in lat_row]
 
 
-def classify(lat: np.ndarray) -> dict[str, np.ndarray]:
-    """Per sequence (rows of ``lat``): ``direction`` (lane-change direction, KEEP if none),
+@dataclass(frozen=True)
+class SequenceClass:
+    """Per sequence (Q,): ``direction`` (lane-change direction, KEEP if none),
     ``change_layer`` (first layer whose action is a lane change, -1 if none) and ``cancel``
     (a lane change followed by lane keeping)."""
+
+    direction: np.ndarray
+    change_layer: np.ndarray
+    cancel: np.ndarray
+
+
+def classify(lat: np.ndarray) -> SequenceClass:
+    """The ``SequenceClass`` of the rows of ``lat`` (Q, H)."""
     lat = np.atleast_2d(lat)
     is_lc = lat != KEEP
     any_lc = is_lc.any(axis=1)
@@ -65,7 +67,7 @@ def classify(lat: np.ndarray) -> dict[str, np.ndarray]:
     direction = np.where(any_lc, lat[np.arange(len(lat)), np.maximum(first, 0)], KEEP)
     after = np.arange(lat.shape[1])[None, :] > first[:, None]
     cancel = any_lc & ((lat == KEEP) & after).any(axis=1)
-    return {"direction": direction, "change_layer": first, "cancel": cancel}
+    return SequenceClass(direction=direction, change_layer=first, cancel=cancel)
 
 
 def next_decision_point(t: float, layer_time: float = 1.0) -> float:

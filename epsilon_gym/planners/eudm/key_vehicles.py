@@ -29,23 +29,26 @@ def select_key_vehicles(scene: Scene, p: Perception, config: EudmConfig,
     road = scene.road
     ego_lane = int(p.frame.nearest[0])
     v = scene.ego.speed
-    t_comfort = max(config.key_comfort_min, v / config.key_comfort_div)
-    front = np.clip(v * t_comfort + config.key_front_base, config.key_front_min, config.key_front_max)
-    rear = np.maximum(config.key_rear_min, np.abs(p.speed) * config.key_rear_time)
+    kv = config.key_vehicles
+    t_comfort = max(kv.comfort_min, v / kv.comfort_div)
+    front = np.clip(v * t_comfort + kv.front_base, kv.front_min, kv.front_max)
+    rear = np.maximum(kv.rear_min, np.abs(p.speed) * kv.rear_time)
     left, right = road.left_ids[ego_lane], road.right_ids[ego_lane]
     near_lanes = [ego_lane] + [ln for ln in (left, right) if ln >= 0]
     in_lanes = np.isin(p.lane, near_lanes)
     if toward_prob is not None:
         second = np.zeros(scene.n, dtype=bool)
         if left >= 0 and road.left_ids[left] >= 0:  # two lanes left, moving right
-            second |= (p.lane == road.left_ids[left]) & (toward_prob[:, RIGHT] >= config.key_second_lane_prob)
+            second |= ((p.lane == road.left_ids[left])
+                       & (toward_prob[:, RIGHT] >= kv.second_lane_prob))
         if right >= 0 and road.right_ids[right] >= 0:  # two lanes right, moving left
-            second |= (p.lane == road.right_ids[right]) & (toward_prob[:, LEFT] >= config.key_second_lane_prob)
+            second |= ((p.lane == road.right_ids[right])
+                       & (toward_prob[:, LEFT] >= kv.second_lane_prob))
         in_lanes |= second
     ok = in_lanes & (p.ds <= front) & (p.ds >= -rear)
     ok &= ~((p.lane == ego_lane) & (p.ds < -0.5 * (scene.ego.length + scene.length)))
     idx = np.flatnonzero(ok)
-    if len(idx) <= config.max_key_vehicles:
+    if len(idx) <= kv.max_count:
         return idx
     group = p.lane[idx] * 2 + (p.ds[idx] < 0)
     dist = np.abs(p.ds[idx])
@@ -55,15 +58,15 @@ def select_key_vehicles(scene: Scene, p: Perception, config: EudmConfig,
     starts = np.r_[0, np.flatnonzero(np.diff(g_sorted)) + 1]
     first_of = np.repeat(starts, np.diff(np.r_[starts, len(idx)]))
     rank[order] = np.arange(len(idx)) - first_of
-    keep = np.lexsort((dist, rank))[: config.max_key_vehicles]
+    keep = np.lexsort((dist, rank))[: kv.max_count]
     return np.sort(idx[keep])
 
 
 def agent_desired_speed(speed: np.ndarray, accel: np.ndarray, config: EudmConfig) -> np.ndarray:
     """EPSILON's agent desired speed: v if a >= 0 else max(0, v + a * horizon) [m/s], with
     small |a| estimates treated as 0."""
-    a = np.where(np.abs(accel) < config.agent_accel_deadband, 0.0, accel)
-    return np.where(a >= 0, speed, np.maximum(0.0, speed + a * config.agent_decel_horizon))
+    a = np.where(np.abs(accel) < config.agents.accel_deadband, 0.0, accel)
+    return np.where(a >= 0, speed, np.maximum(0.0, speed + a * config.agents.decel_horizon))
 
 
 def key_world(p: Perception, key: np.ndarray, config: EudmConfig) -> Traffic:
@@ -74,7 +77,8 @@ def key_world(p: Perception, key: np.ndarray, config: EudmConfig) -> Traffic:
     return tr
 
 
-def oracle_world(scene: Scene, oracle_state: dict, p: Perception, key: np.ndarray) -> tuple[Traffic, np.ndarray]:
+def oracle_world(scene: Scene, oracle_state: dict, p: Perception,
+                 key: np.ndarray) -> tuple[Traffic, np.ndarray]:
     """The key vehicles with their TRUE states, parameters and current lane targets (their
     hidden intentions: cut-ins and lane changes under way) from the env's ``oracle_state()``
     (``eudm-oracle`` only); the ego from the scene. MOBIL stays off: a MOBIL decision taken

@@ -1,44 +1,23 @@
 """``EudmPlanner``: DCP-tree x CFB scenarios -> batched closed-loop rollouts -> EUDM cost ->
-``Decision``.
-
-One ``plan(scene)`` call: perceive (features, tracking, intention belief), select key vehicles,
-take the ongoing action from the previous decision (kept in the planner), enumerate the
-DCP-tree, build the scenarios (CFB; or one most-likely scenario without it; or the true world
-for the oracle), roll everything out in one batch, cost it, reject colliding sequences and pick
-the lowest policy value.
-
-Reactive branching (this project's addition; EPSILON replans at 20 Hz, so keeping the ongoing
-action for the rest of a layer delays a swerve by at most 50 ms there, but by up to 1 s at the
-gym's 2 Hz): when a hazard is seen (an ego-lane vehicle ahead with a time-to-collision under
-``evasive_ttc`` or nearly standing, or a scenario with a vehicle moving into the ego's lane),
-the immediate lateral switches LLLLL/RRRRR x (A, M, D) join the tree's sequences in the same
-batch (``evasive_branching``). If every sequence is rejected, they are tried afterwards
-(``emergency_branching``), and otherwise the least-bad sequence (latest, least likely
-collision) is taken.
-
-The lane-change state is read from the scene: a lane change is in progress while the ego's
-target lane differs from its nearest lane; the planner remembers the lane it is changing to,
-so an ongoing LCL/LCR turns into lane keeping once the ego's nearest lane is that lane
-(EPSILON's "completed" context). EPSILON's HMI lane-change proposal state machine is not
-reproduced: the winner's first layer is executed directly.
+``Decision``, in four stages: perception (features, tracks, intention belief, key vehicles),
+scenarios, rollouts and costs of the tree's sequences (with the reactive lateral switches),
+choice and output. docs/design/eudm.md describes the design and this project's additions.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from ...traffic.ego_control import action_index
 from ...traffic.scene import Scene
-from ...traffic.state import KEEP, LEFT, RIGHT
+from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
+from ..behaviour import BehaviourPlanner, StageTimer
 from ..decision import Decision
 from . import cfb
 from .config import EudmConfig
-from .cost import Costs, evaluate
+from .cost import evaluate
 from .dcp_tree import (
-    LAT_NAMES,
     Ongoing,
     PlanMemory,
     classify,
@@ -47,46 +26,47 @@ from .dcp_tree import (
     layer_steps,
     ongoing_action,
     sequence_name,
-    sequence_pairs,
 )
-from .rollout import EgoPlan, Rollout, plan_lanes, sample_branch, simulate
-from .world import (
-    Tracker,
-    intention_targets,
-    key_world,
-    oracle_world,
-    perceive,
-    planning_road,
-    select_key_vehicles,
-)
+from .key_vehicles import key_world, oracle_world, planning_road, select_key_vehicles
+from .outcome import Evaluation, build_decision, evaluation, lateral_for_target, scenario_list
+from .perception import Perception, Tracker, intention_targets, perceive
+from .rollout import EgoPlan, plan_lanes, simulate
 
-OUTPUT_DT = 0.2  # [s] Decision state sampling
+FALLBACK_LEAST_BAD = "every sequence rejected; chose the least-bad one"
+BUDGET_SCENARIOS = "time budget: most likely scenario only"
+BUDGET_EMERGENCY = "time budget: emergency switches not tried"
 
 
-@dataclass
-class Evaluation:
-    """One batch of sequences evaluated over the scenarios: the ego plan, the rollout, the
-    costs (B,), per-sequence policy ``value`` (Q,), ``rejected`` mask and ``reasons``."""
+@dataclass(frozen=True)
+class ScenarioSet:
+    """The scenarios a decision is evaluated in: the key-vehicle ``world`` (unbatched, ego =
+    0), ``intents`` (S, m) lateral intentions, ``prob`` (S,) and ``targets`` (S, m) the lanes
+    the key vehicles steer to."""
 
-    plan: EgoPlan
-    rollout: Rollout
-    costs: Costs
-    value: np.ndarray
-    rejected: np.ndarray
-    reasons: dict[int, str]
-    names: list[str]
+    world: Traffic
+    intents: np.ndarray
+    prob: np.ndarray
+    targets: np.ndarray
 
-
-def lateral_for_target(target: int, lane: int, road) -> int:
-    """The env's semantic lateral action that makes the ego track ``target`` from ``lane``."""
-    if target == road.left_ids[lane] and target >= 0:
-        return LEFT
-    if target == road.right_ids[lane] and target >= 0:
-        return RIGHT
-    return KEEP
+    def most_likely(self) -> ScenarioSet:
+        """Only the first (most likely) scenario, with probability 1."""
+        return ScenarioSet(self.world, self.intents[:1], np.ones(1), self.targets[:1])
 
 
-class EudmPlanner:
+@dataclass(frozen=True)
+class Batches:
+    """Stage 3's result: the evaluated batches (the tree, then any emergency switches), the
+    rollouts simulated, the layer durations [s], whether evasive branching was on and whether
+    the emergency batch was skipped for the time budget."""
+
+    evaluations: list[Evaluation]
+    rollouts: int
+    durations: np.ndarray
+    evasive: bool
+    emergency_skipped: bool = False
+
+
+class EudmPlanner(BehaviourPlanner):
     """EUDM behaviour planner (Ding et al., ICRA 2020) with conditional focused branching.
 
     ``use_cfb=False`` is the released-code ablation (one scenario, EPSILON's hard intention
@@ -96,99 +76,113 @@ class EudmPlanner:
     decisions (``seed`` is accepted for the Agent protocol; nothing is random).
     """
 
-    def __init__(self, config: EudmConfig | None = None, use_cfb: bool = True, oracle: bool = False,
-                 seed: int | None = None) -> None:
+    def __init__(self, config: EudmConfig | None = None, use_cfb: bool = True,
+                 oracle: bool = False, seed: int | None = None) -> None:
         self.config = config or EudmConfig()
         self.use_cfb = use_cfb
         self.oracle = oracle
-        self.seed = seed
         self.tracker = Tracker()
         self.belief = cfb.IntentionBelief(self.config)
         self._roads: dict = {}
-        self.reset(seed)
+        super().__init__(seed)
 
-    def reset(self, seed: int | None = None) -> None:
-        self.seed = seed
+    def _reset_memory(self) -> None:
         self.memory: PlanMemory | None = None
         self.lc_target = -1
-        self.last_time = -np.inf
         self.tracker.reset()
         self.belief.reset()
+        self._roads.clear()
 
     # ---- one decision ---------------------------------------------------------------------
-    def plan(self, scene: Scene, oracle_state: dict | None = None) -> Decision:
-        c = self.config
-        t_start = time.perf_counter()
-        if scene.time < self.last_time - 1e-6:  # a new episode
-            self.reset(self.seed)
-        self.last_time = scene.time
-        road = scene.road
-        p = perceive(scene, c, self.tracker)
-        if self.oracle:
-            probs = cfb.one_hot(cfb.rule_intentions(p, c))
-        elif self.use_cfb:
+    def _plan(self, scene: Scene, oracle_state: dict | None, timer: StageTimer) -> Decision:
+        if self.oracle and oracle_state is None:
+            raise ValueError("EudmPlanner(oracle=True).plan needs "
+                             "oracle_state=env.unwrapped.oracle_state()")
+        # 1. perception, intention belief, key vehicles
+        p = perceive(scene, self.config, self.tracker)
+        if self.use_cfb and not self.oracle:
             probs = self.belief.update(scene, p)
         else:
-            probs = cfb.one_hot(cfb.rule_intentions(p, c))
-        key = select_key_vehicles(scene, p, c, probs)
-        t_perc = time.perf_counter()
+            probs = cfb.one_hot(cfb.rule_intentions(p, self.config))
+        key = select_key_vehicles(scene, p, self.config, probs)
+        timer.mark("perception")
+        # 2. scenarios (past the time budget: the most likely one only)
+        budget = self.config.budget.decision_s
+        notes = []
+        scen = self._scenarios(scene, p, probs, key, oracle_state)
+        if len(scen.prob) > 1 and timer.over(budget):
+            scen = scen.most_likely()
+            notes.append(BUDGET_SCENARIOS)
+        timer.mark("scenarios")
+        # 3. the tree's sequences (and the reactive switches), rolled out and costed
+        batches = self._evaluate_tree(scene, p, key, scen, timer)
+        if batches.emergency_skipped:
+            notes.append(BUDGET_EMERGENCY)
+        timer.mark("rollout_and_cost")
+        # 4. choice and output
+        ev, q, least_bad = self._choose(batches.evaluations, scen.prob)
+        if least_bad:
+            notes.append(FALLBACK_LEAST_BAD)
+        self.last_evaluations, self.last_choice = batches.evaluations, (ev, q)  # diagnostics
+        key_ids = scene.ids[key]
+        decision = build_decision(scene, ev, q, key_ids, batches.evaluations,
+                                  scenario_list(key_ids, scen.intents, scen.prob),
+                                  batches.rollouts, "; ".join(notes) or None)
+        self._remember(scene, ev, q, batches.durations, decision)
+        timer.mark("output")
+        return decision
 
-        # scenarios: intentions (S, m) and probabilities (S,)
+    # ---- stages ---------------------------------------------------------------------------
+    def _scenarios(self, scene: Scene, p: Perception, probs: np.ndarray, key: np.ndarray,
+                   oracle_state: dict | None) -> ScenarioSet:
+        """The true world (oracle), the CFB scenarios, or the one most-likely scenario."""
         if self.oracle:
-            if oracle_state is None:
-                raise ValueError("EudmPlanner(oracle=True).plan needs oracle_state=env.unwrapped.oracle_state()")
             world, true_int = oracle_world(scene, oracle_state, p, key)
-            intents, prob = true_int[None, :], np.ones(1)
-            targets = world.target_lane[1:][None, :]
+            return ScenarioSet(world, true_int[None, :], np.ones(1),
+                               world.target_lane[1:][None, :])
+        c = self.config
+        kp = probs[key]
+        if self.use_cfb:
+            intents, prob = cfb.scenarios(kp, cfb.assess(scene, p, key, kp, c), c)
         else:
-            world = key_world(p, key, c)
-            kp = probs[key]
-            if self.use_cfb:
-                intents, prob = cfb.scenarios(kp, cfb.assess(scene, p, key, kp, c), c)
-            else:
-                intents, prob = np.argmax(kp, axis=1)[None, :], np.ones(1)
-            targets = intention_targets(p.lane[key][None, :], intents, road)
-        t_cfb = time.perf_counter()
+            intents, prob = np.argmax(kp, axis=1)[None, :], np.ones(1)
+        targets = intention_targets(p.lane[key][None, :], intents, scene.road)
+        return ScenarioSet(key_world(p, key, c), intents, prob, targets)
 
+    def _evaluate_tree(self, scene: Scene, p: Perception, key: np.ndarray, scen: ScenarioSet,
+                       timer: StageTimer) -> Batches:
+        """The DCP-tree from the ongoing action, plus the immediate lateral switches when a
+        hazard is seen (evasive) or, afterwards, when every sequence is rejected (emergency,
+        skipped past the time budget)."""
+        c = self.config
         ongoing = self._ongoing(scene)
-        durations = layer_durations(scene.time, c.tree_height, c.layer_time)
-        lat, lon = enumerate_sequences(ongoing.lat, c.tree_height)
+        durations = layer_durations(scene.time, c.tree.height, c.tree.layer_time)
+        lat, lon = enumerate_sequences(ongoing.lat, c.tree.height)
         lat, lon = self._available(lat, lon, scene)
-        evasive = c.evasive_branching and ongoing.lat == KEEP and self._hazard(scene, p, key, targets)
+        evasive = (c.reactive.evasive and ongoing.lat == KEEP
+                   and self._hazard(scene, p, key, scen.targets))
         if evasive:
             lat2, lon2 = self._emergency(ongoing.lat, scene)
             lat, lon = np.concatenate([lat, lat2]), np.concatenate([lon, lon2])
-        ev = self._evaluate(scene, world, scene.ids[key], lat, lon, targets, prob, durations)
-        rollouts = len(lon) * len(prob)
-        evals = [ev]
-        if ev.rejected.all() and c.emergency_branching and not evasive:
+        evals = [self._evaluate(scene, scene.ids[key], lat, lon, scen, durations)]
+        rollouts = len(lon) * len(scen.prob)
+        skipped = False
+        if evals[0].rejected.all() and c.reactive.emergency and not evasive:
             lat2, lon2 = self._emergency(ongoing.lat, scene)
-            if len(lon2):
-                ev2 = self._evaluate(scene, world, scene.ids[key], lat2, lon2, targets, prob, durations)
-                rollouts += len(lon2) * len(prob)
-                evals.append(ev2)
-        t_roll = time.perf_counter()
-
-        ev, q, fallback = self._choose(evals, prob)
-        self.last_evaluations, self.last_choice = evals, (ev, q)  # diagnostics and tests
-        decision = self._decision(scene, ev, q, key, intents, prob, evals, rollouts, durations)
-        if fallback:
-            decision.rejected["__fallback__"] = "every sequence rejected; chose the least-bad one"
-        t_end = time.perf_counter()
-        decision.timing_ms = {
-            "perception": 1e3 * (t_perc - t_start), "scenarios": 1e3 * (t_cfb - t_perc),
-            "rollout_and_cost": 1e3 * (t_roll - t_cfb), "output": 1e3 * (t_end - t_roll),
-            "total": 1e3 * (t_end - t_start),
-        }
-        self._remember(scene, ev, q, durations, decision)
-        return decision
+            skipped = bool(len(lon2)) and timer.over(c.budget.decision_s)
+            if len(lon2) and not skipped:
+                evals.append(self._evaluate(scene, scene.ids[key], lat2, lon2, scen, durations))
+                rollouts += len(lon2) * len(scen.prob)
+        return Batches(evals, rollouts, durations, bool(evasive), skipped)
 
     # ---- pieces ---------------------------------------------------------------------------
     def _ongoing(self, scene: Scene) -> Ongoing:
-        """The ongoing action, reconciled with the lane-change state seen in the scene."""
+        """The ongoing action, reconciled with the lane-change state seen in the scene: a lane
+        change is under way while the ego's target lane differs from its nearest lane, and an
+        ongoing change turns into lane keeping once the ego is in the lane it changed to."""
         road = scene.road
         e = scene.ego
-        ong = ongoing_action(self.memory, scene.time, self.config.layer_time)
+        ong = ongoing_action(self.memory, scene.time, self.config.tree.layer_time)
         planned = self.memory is not None and self.memory.action_at(scene.time) is not None
         lat = ong.lat
         if e.target_lane != e.lane:  # the env is executing a lane change
@@ -201,17 +195,18 @@ class EudmPlanner:
                 lat = KEEP
         return Ongoing(lat, ong.lon, ong.remaining)
 
-    def _hazard(self, scene: Scene, p, key: np.ndarray, targets: np.ndarray) -> bool:
+    def _hazard(self, scene: Scene, p: Perception, key: np.ndarray, targets: np.ndarray) -> bool:
         """A reason to consider swerving now rather than after the first layer: an ego-lane
         vehicle ahead with a short time-to-collision or (nearly) standing, or a scenario in
         which a vehicle from another lane moves into the ego's lane."""
-        c = self.config
+        r = self.config.reactive
         e = scene.ego
         ahead = (p.lane == e.lane) & (p.ds > 0)
         gap = p.ds - 0.5 * (e.length + scene.length)
         closing = e.speed - p.speed
         ttc = np.where(closing > 0.1, gap / np.maximum(closing, 0.1), np.inf)
-        if np.any(ahead & ((ttc < c.evasive_ttc) | ((p.speed < c.evasive_slow_speed) & (p.ds < c.evasive_range)))):
+        slow_near = (p.speed < r.evasive_slow_speed) & (p.ds < r.evasive_range)
+        if np.any(ahead & ((ttc < r.evasive_ttc) | slow_near)):
             return True
         if len(key):
             cut_in = (targets == e.lane) & (p.lane[key] != e.lane)[None, :]
@@ -219,7 +214,8 @@ class EudmPlanner:
         return False
 
     @staticmethod
-    def _available(lat: np.ndarray, lon: np.ndarray, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    def _available(lat: np.ndarray, lon: np.ndarray,
+                   scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         """Drop sequences that change to a lane that does not exist."""
         road = scene.road
         ok = np.ones(len(lon), dtype=bool)
@@ -231,50 +227,47 @@ class EudmPlanner:
 
     def _emergency(self, ongoing_lat: int, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         """Immediate lateral switches (ongoing action overridden), every longitudinal action."""
-        h = self.config.tree_height
+        h = self.config.tree.height
         roots = [a for a in (KEEP, LEFT, RIGHT) if a != ongoing_lat]
         lat = np.array([[a] * h for a in roots for _ in range(3)], dtype=np.int64).reshape(-1, h)
         lon = np.array([lo for _ in roots for lo in range(3)], dtype=np.int64)
         return self._available(lat, lon, scene)
 
-    def _evaluate(self, scene: Scene, world, key_ids, lat, lon, targets, prob, durations) -> Evaluation:
+    def _evaluate(self, scene: Scene, key_ids: np.ndarray, lat: np.ndarray, lon: np.ndarray,
+                  scen: ScenarioSet, durations: np.ndarray) -> Evaluation:
+        """Roll out and cost the sequences (lat, lon) in every scenario; the policy value."""
         c = self.config
-        road = planning_road(scene.road, np.r_[world.lane, targets.ravel(), scene.ego.lane],
+        road = planning_road(scene.road,
+                             np.r_[scen.world.lane, scen.targets.ravel(), scene.ego.lane],
                              self._roads)
         anchor, target = plan_lanes(lat, scene.ego.lane, scene.ego.lane, road)
         plan = EgoPlan(lat=lat, anchor=anchor, target=target, lon=lon)
-        dts, step_layer = layer_steps(durations, c.step_time)
+        dts, step_layer = layer_steps(durations, c.tree.step_time)
         v_ref = min(scene.desired_speed, scene.speed_limit)
-        lc_look = None if self.oracle else c.agent_lc_lookahead_time
-        ro = simulate(road, world, plan, targets, dts, step_layer, v_ref, scene.ego.lane, lc_look)
+        lc_look = None if self.oracle else c.agents.lc_lookahead_time
+        ro = simulate(road, scen.world, plan, scen.targets, dts, step_layer, v_ref,
+                      scene.ego.lane, lc_look)
         cls = classify(lat)
+        prob = scen.prob
         s_count, q = len(prob), len(lon)
-        costs = evaluate(ro, durations, v_ref, np.tile(cls["direction"], s_count),
-                         np.tile(cls["cancel"], s_count), c)
+        costs = evaluate(ro, durations, v_ref, np.tile(cls.direction, s_count),
+                         np.tile(cls.cancel, s_count), c)
         total = costs.total.reshape(s_count, q)
         if self.use_cfb and not self.oracle:
             value = cfb.policy_value(total, costs.safety.reshape(s_count, q), prob, c)
         else:
             value = prob @ total
-        col = costs.collision_step.reshape(s_count, q) >= 0
-        rejected = col.any(axis=0)
         names = [sequence_name(lat[i], lon[i]) for i in range(q)]
-        reasons = {}
-        for i in np.flatnonzero(rejected):  # only the rejected ones (diagnostics)
-            s = int(np.argmax(col[:, i]))
-            b = s * q + i
-            j = int(costs.collision_with[b])
-            reasons[i] = (f"collision with vehicle {key_ids[j - 1]} at t={costs.collision_time[b]:.1f} s"
-                          f" (scenario {s}, p={prob[s]:.2f})")
-        return Evaluation(plan, ro, costs, value, rejected, reasons, names)
+        return evaluation(plan, ro, costs, value, prob, names, key_ids)
 
     def _choose(self, evals: list[Evaluation], prob: np.ndarray) -> tuple[Evaluation, int, bool]:
+        """The lowest-value unrejected sequence of the first batch that has one; else the
+        least-bad one (probability-weighted earliness of collisions, then value), flagged."""
         for ev in evals:
             if not ev.rejected.all():
                 return ev, int(np.argmin(np.where(ev.rejected, np.inf, ev.value))), False
-        # least bad: probability-weighted earliness of collisions, then value
         best, best_key = None, None
-        h = self.config.horizon
+        h = self.config.tree.horizon
         for ev in evals:
             q = len(ev.value)
             t_col = ev.costs.collision_time.reshape(len(prob), q)
@@ -285,32 +278,14 @@ class EudmPlanner:
                 best, best_key = (ev, i), k
         return best[0], best[1], True
 
-    def _decision(self, scene: Scene, ev: Evaluation, q: int, key: np.ndarray, intents, prob,
-                  evals: list[Evaluation], rollouts: int, durations) -> Decision:
-        road = scene.road
-        lat_row, lon = ev.plan.lat[q], int(ev.plan.lon[q])
-        target = int(ev.plan.target[q, 0])
-        lateral = lateral_for_target(target, scene.ego.lane, road)
-        ego, agents = sample_branch(ev.rollout, q, scene.ids[key], OUTPUT_DT)  # scenario 0
-        costs, rejected = {}, {}
-        for e in evals:
-            for i, name in enumerate(e.names):
-                if name in costs and np.isfinite(costs[name]):
-                    continue
-                costs[name] = float(np.inf if e.rejected[i] else e.value[i])
-                if e.rejected[i]:
-                    rejected[name] = e.reasons[i]
-        key_ids = scene.ids[key].tolist()
-        scen = [{"intentions": {int(v): LAT_NAMES[int(a)] for v, a in zip(key_ids, intents[s])},
-                 "probability": float(prob[s])} for s in range(len(prob))]
-        return Decision(sequence=sequence_pairs(lat_row, lon), action=action_index(lateral, lon),
-                        target_lane=target, ego=ego, agents=agents, costs=costs,
-                        rejected=rejected, scenarios=scen, rollouts=rollouts, dt=OUTPUT_DT)
-
-    def _remember(self, scene: Scene, ev: Evaluation, q: int, durations, decision: Decision) -> None:
+    def _remember(self, scene: Scene, ev: Evaluation, q: int, durations: np.ndarray,
+                  decision: Decision) -> None:
+        """Keep the chosen sequence (the next plan's ongoing action) and the lane it changes
+        to."""
         starts = scene.time + np.r_[0.0, np.cumsum(durations[:-1])]
         lat_row = tuple(int(a) for a in ev.plan.lat[q])
-        self.memory = PlanMemory(lat=lat_row, lon=int(ev.plan.lon[q]), starts=tuple(starts.tolist()))
+        self.memory = PlanMemory(lat=lat_row, lon=int(ev.plan.lon[q]),
+                                 starts=tuple(starts.tolist()))
         lateral = decision.action // 3
         if lateral != KEEP:
             self.lc_target = decision.target_lane
@@ -318,4 +293,4 @@ class EudmPlanner:
             self.lc_target = -1
 
 
-__all__ = ["EudmPlanner", "lateral_for_target"]
+__all__ = ["EudmPlanner"]
