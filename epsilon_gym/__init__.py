@@ -10,7 +10,7 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 ENV_IDS = {
-    "epsilon_gym/Highway-v0": "epsilon_gym.envs.scenarios:HighwayEnv",
+    "epsilon_gym/Highway-v0": "epsilon_gym.envs.scenarios:HighwayScenarioEnv",
     "epsilon_gym/CutIn-v0": "epsilon_gym.envs.scenarios:CutInEnv",
     "epsilon_gym/Merge-v0": "epsilon_gym.envs.scenarios:MergeEnv",
     "epsilon_gym/StopAndGo-v0": "epsilon_gym.envs.scenarios:StopAndGoEnv",

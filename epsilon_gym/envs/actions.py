@@ -1,18 +1,9 @@
-"""Action types: ``semantic`` (default), ``meta`` (highway-env's 5) and ``continuous``.
+"""Action types: ``semantic`` (default, ``Discrete(9)``), ``meta`` (highway-env's 5 meta-actions,
+``Discrete(5)``) and ``continuous`` (``Box(-1, 1, (2,))``: acceleration, steering).
 
-Each turns an agent's action into commands on the ego (vehicle 0 of the traffic arrays):
-
-- ``semantic`` — ``Discrete(9)``, index ``3 * lateral + longitudinal``, lateral {0 keep,
-  1 left, 2 right} x longitudinal {0 accelerate, 1 maintain, 2 decelerate}; executed by
-  ``traffic.ego_control`` (IDM car following + pure pursuit), the controller EUDM's rollouts
-  assume. See that module for exactly what each does.
-- ``meta`` — ``Discrete(5)``: highway-env's {0 LANE_LEFT, 1 IDLE, 2 LANE_RIGHT, 3 FASTER,
-  4 SLOWER} over ``target_speeds`` (default [20, 25, 30] m/s); as highway-env's MDPVehicle the
-  speed is a P-controller a = (v* - v) / 0.6 s (clipped to [-6, 6] m/s^2) with **no car
-  following**; FASTER/SLOWER index from the current speed. Lateral: pure pursuit to the target lane.
-- ``continuous`` — ``Box(-1, 1, (2,))``: [acceleration, steering], acceleration = 5 a m/s^2,
-  front-wheel steering = (pi/4) delta rad (positive turns toward +y, highway-env's convention),
-  held for the whole policy step. No lane keeping: the agent steers.
+Each turns an agent's action into commands on the ego (vehicle 0 of the traffic arrays) and
+rejects actions outside its space with a ``ValueError``. What each action does, and how it
+compares with highway-env's, is in docs/design/envs.md.
 """
 
 from __future__ import annotations
@@ -25,6 +16,35 @@ from ..traffic.ego_control import apply_semantic, split_action
 
 META_ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
 META_TAU = 0.6  # [s] highway-env's TAU_ACC
+META_MAX_ACCEL = 6.0  # [m/s^2] bound of the meta action's speed P-controller
+
+
+def discrete_index(action, n: int, name: str) -> int:
+    """The index of a ``Discrete(n)`` action: a Python or numpy integer, or a 0-d integer
+    array (what SB3's ``predict`` returns), in 0..n-1; anything else raises ``ValueError``."""
+    is_int = isinstance(action, (int, np.integer)) and not isinstance(action, bool)
+    is_int_array = (isinstance(action, np.ndarray) and action.shape == ()
+                    and np.issubdtype(action.dtype, np.integer))
+    if not (is_int or is_int_array) or not 0 <= int(action) < n:
+        raise ValueError(f"{name} action must be an integer in 0..{n - 1} (action space "
+                         f"Discrete({n}); a Python or numpy integer or a 0-d integer array), "
+                         f"got {action!r}")
+    return int(action)
+
+
+def continuous_values(action) -> np.ndarray:
+    """The float64 values of a ``Box(-1, 1, (2,))`` action: an array or sequence of 2 finite
+    real numbers in [-1, 1]; anything else (other shapes, types, out-of-range values) raises
+    ``ValueError`` (values are never clipped)."""
+    try:
+        a = np.asarray(action) if isinstance(action, (np.ndarray, list, tuple)) else None
+    except ValueError:  # ragged sequences
+        a = None
+    if (a is None or a.dtype.kind not in "fiu" or a.shape != (2,) or not np.all(np.isfinite(a))
+            or np.any(np.abs(a) > 1.0)):
+        raise ValueError("continuous action must be 2 finite numbers in [-1, 1] (action space "
+                         f"Box(-1.0, 1.0, (2,), float32)), got {action!r}")
+    return a.astype(float)
 
 
 class SemanticAction:
@@ -32,17 +52,19 @@ class SemanticAction:
 
     def __init__(self, env, **_):
         self.env = env
-        self.last_action = None
 
     def space(self) -> spaces.Space:
         return spaces.Discrete(9)
 
+    def check(self, action) -> int:
+        return discrete_index(action, 9, self.name)
+
     def act(self, action) -> None:
-        lat, lon = split_action(int(np.asarray(action).reshape(())) if np.ndim(action) else action)
+        index = self.check(action)
+        lat, lon = split_action(index)
         env = self.env
         apply_semantic(env.traffic, 0, lat, lon, env.ego_lane, env.geometry.left_ids,
                        env.geometry.right_ids, env.reference_speed)
-        self.last_action = int(np.asarray(action))
 
     def tick(self) -> None:
         """Per simulation tick: nothing (the IDM and pure pursuit run in traffic.sim)."""
@@ -59,10 +81,11 @@ class MetaAction:
     def space(self) -> spaces.Space:
         return spaces.Discrete(5)
 
+    def check(self, action) -> int:
+        return discrete_index(action, len(META_ACTIONS), self.name)
+
     def act(self, action) -> None:
-        a = int(np.asarray(action))
-        if a not in META_ACTIONS:
-            raise ValueError(f"meta action must be an integer in 0..4, got {action!r}")
+        a = self.check(action)
         env, tr = self.env, self.env.traffic
         v = float(tr.speed[0])
         idx = int(np.argmin(np.abs(self.target_speeds - v)))
@@ -84,7 +107,8 @@ class MetaAction:
     def tick(self) -> None:
         tr = self.env.traffic
         target = self.target_speed if self.target_speed is not None else tr.speed[0]
-        tr.accel_cmd[0] = np.clip((target - tr.speed[0]) / META_TAU, -6.0, 6.0)
+        tr.accel_cmd[0] = np.clip((target - tr.speed[0]) / META_TAU,
+                                  -META_MAX_ACCEL, META_MAX_ACCEL)
 
 
 class ContinuousAction:
@@ -96,11 +120,11 @@ class ContinuousAction:
     def space(self) -> spaces.Space:
         return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
+    def check(self, action) -> np.ndarray:
+        return continuous_values(action)
+
     def act(self, action) -> None:
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"continuous action must be 2 finite numbers in [-1, 1], got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        a = self.check(action)
         tr = self.env.traffic
         tr.accel_cmd[0] = ACCEL_RANGE * a[0]
         tr.steer_cmd[0] = STEER_RANGE * a[1]

@@ -1,22 +1,14 @@
 """The interactive highway env: highway-env's ``AbstractEnv`` stepped by ``traffic/`` arrays.
 
-highway-env provides config handling, the road network, rendering (``render_mode="rgb_array"``
-works headless), ``RecordVideo`` support and the conventions users know. The traffic itself is
-a struct of arrays (``epsilon_gym.traffic``) stepped in numpy; highway-env ``Vehicle`` objects
-mirror it only when a frame is rendered.
-
-Reward (``_rewards`` gives the unweighted terms, ``_reward`` the weighted sum):
-``collision_reward`` x crashed + ``high_speed_reward`` x clip((v cos(psi) - v_lo)/(v_hi - v_lo),
-0, 1) over ``reward_speed_range`` + ``lane_change_reward`` x (lane id changed this step) +
-``right_lane_reward`` x lane/(lanes-1) + ``offroad_reward`` x offroad; with
-``normalize_reward`` the sum is mapped linearly from [sum of negative weights, sum of positive
-weights] to [0, 1]. Terminated on collision, or leaving the road when ``offroad_terminal``;
-truncated once ``duration`` seconds have been simulated.
+highway-env provides config handling, the road network and rendering; the traffic is the array
+world of ``epsilon_gym.traffic``, mirrored into highway-env ``Vehicle`` objects only to render.
+Reward terms, termination and design notes: docs/design/envs.md.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.vehicle.graphics import VehicleGraphics
 from highway_env.vehicle.kinematics import Vehicle
@@ -29,8 +21,8 @@ from ..traffic.state import KEEP
 from .actions import make_action_type
 from .config import default_config, validate
 from .info_keys import INFO_KEYS
-from .metrics import ego_at_fault, leader_gap, time_to_collision
 from .observation import KinematicsObservation
+from .safety import ego_at_fault, leader_gap, time_to_collision
 
 STYLE_COLORS = {0: (120, 190, 255), 1: VehicleGraphics.BLUE, 2: (255, 140, 50)}
 
@@ -47,11 +39,17 @@ class EpsilonEnv(AbstractEnv):
         return default_config()
 
     def configure(self, config: dict | None) -> None:
+        """Merge ``config`` into the current config after checking it (``ValueError`` naming
+        the key on bad input; nothing is changed then)."""
         if config:
             validate(config, self.default_config())
             merged = {**self.config, **config}
             validate(merged, self.default_config())
+            self._check_config(merged)
         super().configure(config)
+
+    def _check_config(self, config: dict) -> None:
+        """Scenario-specific checks of a complete config (raise ``ValueError``)."""
 
     def define_spaces(self) -> None:
         """Build the action and observation types. The space objects are kept across resets
@@ -99,6 +97,7 @@ class EpsilonEnv(AbstractEnv):
         self._scene_cache = None
         self._step_stats = self._empty_stats()
         self._crashed_at_fault = False
+        self._episode_over = False
         self._make_mirrors()
 
     def _empty_stats(self) -> dict:
@@ -116,9 +115,21 @@ class EpsilonEnv(AbstractEnv):
     @property
     def reference_speed(self) -> float:
         """The ego's desired speed capped by its lane's speed limit [m/s]."""
-        return float(min(self.config["ego_desired_speed"], self.geometry.lanes[self.ego_lane].speed_limit))
+        limit = self.geometry.lanes[self.ego_lane].speed_limit
+        return float(min(self.config["ego_desired_speed"], limit))
 
     # ---- stepping -------------------------------------------------------------------------
+    def step(self, action):
+        """One policy step. Raises ``ValueError`` for an action outside the action space and
+        ``gymnasium.error.ResetNeeded`` once the episode has ended (call ``reset()``)."""
+        if self._episode_over:
+            raise ResetNeeded("the episode has ended (terminated or truncated): "
+                              "call reset() before step()")
+        self.action_type.check(action)
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._episode_over = bool(terminated or truncated)
+        return obs, reward, terminated, truncated, info
+
     def _simulate(self, action=None) -> None:
         frames = int(round(self.config["simulation_frequency"] / self.config["policy_frequency"]))
         dt = 1.0 / self.config["simulation_frequency"]
@@ -247,7 +258,8 @@ class EpsilonEnv(AbstractEnv):
         rng = self._perception_rng
         lane = self.ego_lane
         ego = EgoState(
-            x=float(tr.x[0]), y=float(tr.y[0]), heading=float(tr.heading[0]), speed=float(tr.speed[0]),
+            x=float(tr.x[0]), y=float(tr.y[0]), heading=float(tr.heading[0]),
+            speed=float(tr.speed[0]),
             accel=float(tr.accel[0]), length=float(tr.length[0]), width=float(tr.width[0]),
             lane=lane, target_lane=int(tr.target_lane[0]),
         )
@@ -258,8 +270,10 @@ class EpsilonEnv(AbstractEnv):
             ids=idx.copy(),
             x=tr.x[idx] + rng.normal(0.0, pos_std, m) if pos_std else tr.x[idx].copy(),
             y=tr.y[idx] + rng.normal(0.0, pos_std, m) if pos_std else tr.y[idx].copy(),
-            heading=tr.heading[idx] + rng.normal(0.0, hdg_std, m) if hdg_std else tr.heading[idx].copy(),
-            speed=np.maximum(tr.speed[idx] + rng.normal(0.0, spd_std, m), 0.0) if spd_std else tr.speed[idx].copy(),
+            heading=(tr.heading[idx] + rng.normal(0.0, hdg_std, m) if hdg_std
+                     else tr.heading[idx].copy()),
+            speed=(np.maximum(tr.speed[idx] + rng.normal(0.0, spd_std, m), 0.0) if spd_std
+                   else tr.speed[idx].copy()),
             length=np.asarray(tr.length)[idx].copy(), width=np.asarray(tr.width)[idx].copy(),
             position_std=pos_std, speed_std=spd_std, heading_std=hdg_std,
             dt=1.0 / self.config["simulation_frequency"],
@@ -278,7 +292,8 @@ class EpsilonEnv(AbstractEnv):
         tr = self.traffic
         self.road.vehicles = []
         for i in range(tr.n):
-            v = Vehicle(self.road, np.array([tr.x[i], tr.y[i]]), float(tr.heading[i]), float(tr.speed[i]))
+            v = Vehicle(self.road, np.array([tr.x[i], tr.y[i]]), float(tr.heading[i]),
+                        float(tr.speed[i]))
             v.LENGTH, v.WIDTH = float(tr.length[i]), float(tr.width[i])
             self.road.vehicles.append(v)
         self.vehicle = self.road.vehicles[0]

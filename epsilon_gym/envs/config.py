@@ -1,13 +1,14 @@
-"""Env configuration: defaults in highway-env's style and validation with clear errors.
+"""Env configuration: defaults (each with its unit) and validation with clear errors.
 
-Config keys follow highway-env's names wherever it has one (``lanes_count``, ``vehicles_count``,
-``vehicles_density``, ``duration``, ``simulation_frequency``, ``policy_frequency``, ``action``,
-``observation``, ``collision_reward``, ...). Unknown keys and bad values raise ``ValueError``
-naming the key and what is allowed.
+Keys follow highway-env's names wherever it has one. Every key the env accepts is checked
+(scenario, reward, perception, observation, action and highway-env's rendering keys): unknown
+keys and bad values (wrong type, NaN, inf, out of range) raise ``ValueError`` naming the key and
+what is allowed.
 """
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Callable
 
@@ -16,90 +17,119 @@ from ..traffic.drivers import STYLE_NAMES
 ACTION_TYPES = ("semantic", "meta", "continuous")
 OBSERVATION_TYPES = ("kinematics",)
 KINEMATIC_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h", "heading")
+# perception noise std keys: (unit, largest value)
+NOISE_KEYS = {"position_std": ("m", 50.0), "speed_std": ("m/s", 20.0),
+              "heading_std": ("rad", math.pi)}
+MAX_REWARD_WEIGHT = 1e6  # |reward weight| bound, keeps every reward sum finite
+MIN_POLICY_FREQUENCY = 0.1  # [Hz] one policy step simulates at most 10 s
 
-# highway-env rendering / bookkeeping keys that AbstractEnv reads; accepted as they are.
+# highway-env's rendering / bookkeeping keys (AbstractEnv.default_config) that its viewer reads
 RENDER_DEFAULTS = {
-    "screen_width": 600,
-    "screen_height": 150,
-    "centering_position": [0.3, 0.5],
-    "scaling": 5.5,
-    "show_trajectories": False,
-    "render_agent": True,
-    "offscreen_rendering": None,
-    "manual_control": False,
-    "real_time_rendering": False,
-    "neighbour_vehicles_connected_lanes": False,
+    "screen_width": 600,  # [px] rendered frame width
+    "screen_height": 150,  # [px] rendered frame height
+    "centering_position": [0.3, 0.5],  # ego position on the frame, fractions of width, height
+    "scaling": 5.5,  # [px/m] zoom
+    "show_trajectories": False,  # draw the vehicles' past positions
+    "render_agent": True,  # draw the agent's observation panel (human mode)
+    "offscreen_rendering": None,  # null: render off screen unless render_mode is "human"
+    "manual_control": False,  # highway-env's keyboard control (ignored by these envs)
+    "real_time_rendering": False,  # human mode: pace frames at the simulation frequency
+    "neighbour_vehicles_connected_lanes": False,  # highway-env road lookup (unused here)
 }
 
 
 def default_config() -> dict:
     """The defaults shared by every scenario (scenarios override some)."""
     return {
+        # observation: the ego and its vehicles_count - 1 nearest vehicles; x, vx scaled by
+        # x_range [m] and speed_range [m/s] (see envs/observation.py)
         "observation": {"type": "kinematics", "vehicles_count": 7,
                         "features": ["presence", "x", "y", "vx", "vy", "cos_h", "sin_h"],
                         "x_range": 100.0, "speed_range": 40.0},
-        "action": {"type": "semantic"},
-        "lanes_count": 4,
-        "vehicles_count": 40,
-        "vehicles_density": 1.0,
-        "behind_fraction": 0.35,
-        "initial_lane_id": None,
-        "ego_speed": 25.0,
-        "ego_desired_speed": 30.0,
-        "speed_limit": 30.0,
-        "driver_styles": {"timid": 0.25, "normal": 0.5, "aggressive": 0.25},
-        "cut_in_rate": 0.0,
-        "braking_rate": 0.0,
+        "action": {"type": "semantic"},  # semantic | meta (+ target_speeds [m/s]) | continuous
+        "lanes_count": 4,  # main-road lanes
+        "vehicles_count": 40,  # other vehicles on the main road (the ego excluded)
+        "vehicles_density": 1.0,  # traffic density factor: mean spawn gap (10 + 0.9 v_lim) / it
+        "behind_fraction": 0.35,  # fraction of each lane's vehicles spawned behind the ego
+        "initial_lane_id": None,  # the ego's start lane id; null: drawn uniformly
+        "ego_speed": 25.0,  # [m/s] the ego's initial speed
+        "ego_desired_speed": 30.0,  # [m/s] the ego's desired speed (capped by the speed limit)
+        "speed_limit": 30.0,  # [m/s] every lane's speed limit
+        "driver_styles": {"timid": 0.25, "normal": 0.5, "aggressive": 0.25},  # style weights
+        "cut_in_rate": 0.0,  # fraction of drivers who cut in (CutIn-v0)
+        "braking_rate": 0.0,  # fraction of drivers who brake hard at random (StopAndGo-v0)
+        # perception noise stds: position [m], speed [m/s], heading [rad]
         "perception_noise": {"position_std": 0.0, "speed_std": 0.0, "heading_std": 0.0},
-        "sensor_range": 150.0,
-        "duration": 30.0,
-        "simulation_frequency": 10,
-        "policy_frequency": 2,
-        "collision_reward": -1.0,
-        "high_speed_reward": 0.4,
-        "lane_change_reward": -0.05,
-        "right_lane_reward": 0.0,
-        "offroad_reward": -1.0,
-        "reward_speed_range": [20.0, 30.0],
-        "normalize_reward": True,
-        "offroad_terminal": True,
+        "sensor_range": 150.0,  # [m] distance within which other vehicles are perceived
+        "duration": 30.0,  # [s] simulated time until the episode is truncated
+        "simulation_frequency": 10,  # [Hz] traffic ticks per second
+        "policy_frequency": 2,  # [Hz] agent decisions per second
+        "collision_reward": -1.0,  # weight of the ego-crashed term (0 or 1)
+        "high_speed_reward": 0.4,  # weight of the forward-speed term (0..1 over the range below)
+        "lane_change_reward": -0.05,  # weight of the lane-changed-this-step term (0 or 1)
+        "right_lane_reward": 0.0,  # weight of the lane term (lane id / (lanes - 1), 0..1)
+        "offroad_reward": -1.0,  # weight of the off-road term (0 or 1)
+        "reward_speed_range": [20.0, 30.0],  # [m/s] forward speeds mapped to 0..1
+        "normalize_reward": True,  # map the weighted sum linearly onto [0, 1]
+        "offroad_terminal": True,  # terminate when the ego leaves the road
         **RENDER_DEFAULTS,
     }
 
 
+def _real(v) -> bool:
+    """A finite real number (bools are not numbers here)."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _integer(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
 def _num(lo=None, hi=None, integer=False, lo_open=False) -> tuple[Callable, str]:
+    """A finite number (an integer if ``integer``) in [lo, hi] (lo excluded if ``lo_open``)."""
     def ok(v):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real):
-            return False
-        if integer and int(v) != v:
+        if not (_integer(v) if integer else _real(v)):
             return False
         if lo is not None and (v < lo or (lo_open and v == lo)):
             return False
         return hi is None or v <= hi
-    kind = "an integer" if integer else "a number"
-    lo_s = "" if lo is None else (f" > {lo}" if lo_open else f" >= {lo}")
-    hi_s = "" if hi is None else f" <= {hi}"
-    return ok, f"{kind}{lo_s}{hi_s}".replace(f"{lo_s}{hi_s}", f"{lo_s}{' and' if lo_s and hi_s else ''}{hi_s}")
+    bounds = []
+    if lo is not None:
+        bounds.append(f"> {lo}" if lo_open else f">= {lo}")
+    if hi is not None:
+        bounds.append(f"<= {hi}")
+    kind = "an integer" if integer else "a finite number"
+    return ok, " ".join([kind, " and ".join(bounds)]).strip()
 
 
-def _bool():
+def _bool() -> tuple[Callable, str]:
     return (lambda v: isinstance(v, bool)), "true or false"
 
 
 def _check_styles(v) -> bool:
-    return (isinstance(v, dict) and v and set(v) <= set(STYLE_NAMES)
-            and all(isinstance(w, numbers.Real) and w >= 0 for w in v.values()) and sum(v.values()) > 0)
+    return (isinstance(v, dict) and bool(v) and all(isinstance(k, str) for k in v)
+            and set(v) <= set(STYLE_NAMES)
+            and all(_real(w) and 0 <= w <= 1e6 for w in v.values()) and sum(v.values()) > 0)
 
 
-def _pair(ordered: Callable[[float, float], bool]) -> Callable:
-    """Check for a ``[low, high]`` pair of numbers with ``ordered(low, high)``."""
-    return lambda v: (isinstance(v, (list, tuple)) and len(v) == 2
-                      and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in v)
-                      and ordered(v[0], v[1]))
+def _pair(lo: float, hi: float, ordered: Callable[[float, float], bool]) -> Callable:
+    """Check for a ``[low, high]`` pair of finite numbers in [lo, hi], ``ordered(low, high)``."""
+    return lambda v: (isinstance(v, (list, tuple)) and len(v) == 2 and all(_real(x) for x in v)
+                      and lo <= v[0] <= hi and lo <= v[1] <= hi and ordered(v[0], v[1]))
 
 
-_check_range = _pair(lambda lo, hi: lo < hi)
-_check_interval = _pair(lambda lo, hi: 0 <= lo <= hi)
+def _range(lo: float, hi: float, what: str) -> tuple[Callable, str]:
+    return (_pair(lo, hi, lambda a, b: a < b),
+            f"[low, high] {what} with {lo} <= low < high <= {hi}")
+
+
+def _interval(lo: float, hi: float, what: str) -> tuple[Callable, str]:
+    return (_pair(lo, hi, lambda a, b: a <= b),
+            f"[low, high] {what} with {lo} <= low <= high <= {hi}")
+
+
+def _weight() -> tuple[Callable, str]:
+    return _num(-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
 
 
 VALIDATORS: dict[str, tuple[Callable, str]] = {
@@ -107,40 +137,57 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "vehicles_count": _num(0, 200, integer=True),
     "vehicles_density": _num(0, 5, lo_open=True),
     "behind_fraction": _num(0, 0.9),
-    "initial_lane_id": ((lambda v: v is None or (isinstance(v, int) and not isinstance(v, bool) and v >= 0)),
+    "initial_lane_id": ((lambda v: v is None or (_integer(v) and v >= 0)),
                         "null or a lane id >= 0 (below lanes_count)"),
     "ego_speed": _num(0, 40),
     "ego_desired_speed": _num(1, 40),
     "speed_limit": _num(5, 40),
-    "driver_styles": (_check_styles, f"a dict of non-negative weights over {list(STYLE_NAMES)}"),
+    "driver_styles": (_check_styles,
+                      f"a dict of finite weights >= 0 (not all 0) over {list(STYLE_NAMES)}"),
     "cut_in_rate": _num(0, 1),
     "braking_rate": _num(0, 1),
     "sensor_range": _num(10, 500),
     "duration": _num(0, 3600, lo_open=True),
     "simulation_frequency": _num(1, 100, integer=True),
-    "policy_frequency": _num(0, 100, integer=False, lo_open=True),
-    "collision_reward": _num(),
-    "high_speed_reward": _num(),
-    "lane_change_reward": _num(),
-    "right_lane_reward": _num(),
-    "offroad_reward": _num(),
-    "reward_speed_range": (_check_range, "[low, high] with low < high (m/s)"),
+    "policy_frequency": _num(MIN_POLICY_FREQUENCY, 100),
+    "collision_reward": _weight(),
+    "high_speed_reward": _weight(),
+    "lane_change_reward": _weight(),
+    "right_lane_reward": _weight(),
+    "offroad_reward": _weight(),
+    "reward_speed_range": _range(0, 100, "speed (m/s)"),
     "normalize_reward": _bool(),
     "offroad_terminal": _bool(),
-    "ramp_vehicles_count": _num(0, 20, integer=True),  # Merge-v0 only
-    "merge_length": _num(40, 500),  # Merge-v0 only [m]
-    "cut_in_gap": (_check_range, "[low, high] bumper gap with low < high (m)"),  # CutIn-v0 only
-    "cut_in_hazard": _num(0, 100),  # CutIn-v0 only [1/s]
-    "cut_in_max_speed_deficit": _num(0, 40),  # CutIn-v0 only [m/s]
-    "cut_in_drift": (_check_interval, "[low, high] drift duration with 0 <= low <= high (s)"),  # CutIn-v0 only
-    "cut_in_drift_speed": (_check_interval, "[low, high] lateral speed with 0 <= low <= high (m/s)"),  # CutIn-v0 only
+    # Merge-v0 only
+    "ramp_vehicles_count": _num(0, 20, integer=True),
+    "merge_length": _num(40, 500),  # [m]
+    # CutIn-v0 only
+    "cut_in_gap": _range(0, 200, "bumper gap (m)"),
+    "cut_in_hazard": _num(0, 100),  # [1/s]
+    "cut_in_max_speed_deficit": _num(0, 40),  # [m/s]
+    "cut_in_drift": _interval(0, 10, "drift duration (s)"),
+    "cut_in_drift_speed": _interval(0, 2, "lateral speed (m/s)"),
+    # highway-env rendering keys
+    "screen_width": _num(1, 4096, integer=True),
+    "screen_height": _num(1, 4096, integer=True),
+    "centering_position": (_pair(0, 1, lambda a, b: True),
+                           "[x, y]: two finite fractions of the frame in [0, 1]"),
+    "scaling": _num(0, 100, lo_open=True),
+    "show_trajectories": _bool(),
+    "render_agent": _bool(),
+    "offscreen_rendering": ((lambda v: v is None or isinstance(v, bool)), "null, true or false"),
+    "manual_control": _bool(),
+    "real_time_rendering": _bool(),
+    "neighbour_vehicles_connected_lanes": _bool(),
 }
 
 
 def validate(config: dict, allowed: dict) -> None:
     """Raise ValueError for unknown keys or bad values in ``config`` (checked against the
     scenario's default config ``allowed``)."""
-    unknown = sorted(set(config) - set(allowed))
+    if not isinstance(config, dict):
+        raise ValueError(f"config = {config!r} is invalid: expected a dict of config keys")
+    unknown = sorted(map(str, set(config) - set(allowed)))
     if unknown:
         raise ValueError(f"unknown config key(s) {unknown}; allowed keys: {sorted(allowed)}")
     for key, value in config.items():
@@ -154,10 +201,17 @@ def validate(config: dict, allowed: dict) -> None:
             _validate_observation(value)
         elif key == "perception_noise":
             _validate_noise(value)
+    _validate_cross(config, allowed)
+
+
+def _validate_cross(config: dict, allowed: dict) -> None:
+    """Checks between keys: the ego's lane exists; whole simulation ticks per policy step; a
+    policy step no longer than the episode."""
     lanes = config.get("lanes_count", allowed.get("lanes_count"))
     lane_id = config.get("initial_lane_id")
     if lane_id is not None and lanes is not None and lane_id >= lanes:
-        raise ValueError(f"config['initial_lane_id'] = {lane_id} is invalid: expected null or 0..{lanes - 1}")
+        raise ValueError(f"config['initial_lane_id'] = {lane_id} is invalid: "
+                         f"expected null or 0..{lanes - 1} (lanes_count = {lanes})")
     sim_f = config.get("simulation_frequency", allowed["simulation_frequency"])
     pol_f = config.get("policy_frequency", allowed["policy_frequency"])
     frames = sim_f / pol_f
@@ -166,45 +220,68 @@ def validate(config: dict, allowed: dict) -> None:
             f"config['simulation_frequency'] = {sim_f} must be a positive integer multiple of "
             f"config['policy_frequency'] = {pol_f} (e.g. 10 and 2)"
         )
+    duration = config.get("duration", allowed["duration"])
+    if 1.0 / pol_f > duration + 1e-9:
+        raise ValueError(
+            f"config['policy_frequency'] = {pol_f} Hz gives a policy step of {1.0 / pol_f:g} s, "
+            f"longer than config['duration'] = {duration} s: expected policy_frequency >= "
+            f"1 / duration"
+        )
 
 
 def _validate_action(value) -> None:
     if not isinstance(value, dict) or value.get("type") not in ACTION_TYPES:
-        raise ValueError(f"config['action'] = {value!r} is invalid: expected {{'type': one of {list(ACTION_TYPES)}}}")
-    allowed = {"semantic": {"type"}, "meta": {"type", "target_speeds"}, "continuous": {"type"}}[value["type"]]
-    extra = sorted(set(value) - allowed)
+        raise ValueError(f"config['action'] = {value!r} is invalid: "
+                         f"expected {{'type': one of {list(ACTION_TYPES)}}}")
+    allowed = {"semantic": {"type"}, "meta": {"type", "target_speeds"},
+               "continuous": {"type"}}[value["type"]]
+    extra = sorted(map(str, set(value) - allowed))
     if extra:
-        raise ValueError(f"config['action'] has unknown key(s) {extra} for type {value['type']!r}; allowed: {sorted(allowed)}")
+        raise ValueError(f"config['action'] has unknown key(s) {extra} for type "
+                         f"{value['type']!r}; allowed: {sorted(allowed)}")
     speeds = value.get("target_speeds")
-    if speeds is not None and not (isinstance(speeds, (list, tuple)) and len(speeds) >= 2
-                                   and all(isinstance(s, numbers.Real) and 0 <= s <= 40 for s in speeds)
+    if speeds is not None and not (isinstance(speeds, (list, tuple)) and 2 <= len(speeds) <= 64
+                                   and all(_real(s) and 0 <= s <= 40 for s in speeds)
                                    and list(speeds) == sorted(speeds)):
-        raise ValueError(f"config['action']['target_speeds'] = {speeds!r} is invalid: expected an increasing list of >= 2 speeds in [0, 40] m/s")
+        raise ValueError(f"config['action']['target_speeds'] = {speeds!r} is invalid: "
+                         "expected an increasing list of 2 to 64 speeds in [0, 40] m/s")
+
+
+OBSERVATION_RANGES = {"x_range": (1.0, 1000.0, "m"), "speed_range": (1.0, 200.0, "m/s")}
 
 
 def _validate_observation(value) -> None:
     if not isinstance(value, dict) or value.get("type") not in OBSERVATION_TYPES:
-        raise ValueError(f"config['observation'] = {value!r} is invalid: expected {{'type': one of {list(OBSERVATION_TYPES)}, ...}}")
-    allowed = {"type", "vehicles_count", "features", "x_range", "speed_range"}
-    extra = sorted(set(value) - allowed)
+        raise ValueError(f"config['observation'] = {value!r} is invalid: "
+                         f"expected {{'type': one of {list(OBSERVATION_TYPES)}, ...}}")
+    allowed = {"type", "vehicles_count", "features", *OBSERVATION_RANGES}
+    extra = sorted(map(str, set(value) - allowed))
     if extra:
-        raise ValueError(f"config['observation'] has unknown key(s) {extra}; allowed: {sorted(allowed)}")
+        raise ValueError(f"config['observation'] has unknown key(s) {extra}; "
+                         f"allowed: {sorted(allowed)}")
     n = value.get("vehicles_count", 7)
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 64:
-        raise ValueError(f"config['observation']['vehicles_count'] = {n!r} is invalid: expected an integer in 1..64")
+    if not _integer(n) or not 1 <= n <= 64:
+        raise ValueError(f"config['observation']['vehicles_count'] = {n!r} is invalid: "
+                         "expected an integer in 1..64")
     feats = value.get("features", ["presence"])
-    if not isinstance(feats, (list, tuple)) or not feats or any(f not in KINEMATIC_FEATURES for f in feats):
-        raise ValueError(f"config['observation']['features'] = {feats!r} is invalid: expected a non-empty list from {list(KINEMATIC_FEATURES)}")
-    for key in ("x_range", "speed_range"):
-        v = value.get(key, 1.0)
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or v <= 0:
-            raise ValueError(f"config['observation'][{key!r}] = {v!r} is invalid: expected a number > 0")
+    if (not isinstance(feats, (list, tuple)) or not feats or len(feats) > 64
+            or any(not isinstance(f, str) or f not in KINEMATIC_FEATURES for f in feats)):
+        raise ValueError(f"config['observation']['features'] = {feats!r} is invalid: "
+                         f"expected a non-empty list from {list(KINEMATIC_FEATURES)}")
+    for key, (lo, hi, unit) in OBSERVATION_RANGES.items():
+        v = value.get(key, lo)
+        if not _real(v) or not lo <= v <= hi:
+            raise ValueError(f"config['observation'][{key!r}] = {v!r} is invalid: "
+                             f"expected a finite number in [{lo}, {hi}] ({unit})")
 
 
 def _validate_noise(value) -> None:
-    if not isinstance(value, dict) or set(value) - {"position_std", "speed_std", "heading_std"}:
-        raise ValueError(f"config['perception_noise'] = {value!r} is invalid: expected a dict with keys among "
-                         "'position_std' [m], 'speed_std' [m/s], 'heading_std' [rad]")
+    if not isinstance(value, dict) or set(value) - set(NOISE_KEYS):
+        raise ValueError(f"config['perception_noise'] = {value!r} is invalid: expected a dict "
+                         "with keys among 'position_std' [m], 'speed_std' [m/s], "
+                         "'heading_std' [rad]")
     for k, v in value.items():
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or v < 0:
-            raise ValueError(f"config['perception_noise'][{k!r}] = {v!r} is invalid: expected a number >= 0")
+        unit, hi = NOISE_KEYS[k]
+        if not _real(v) or not 0 <= v <= hi:
+            raise ValueError(f"config['perception_noise'][{k!r}] = {v!r} is invalid: "
+                             f"expected a finite number in [0, {hi:g}] ({unit})")

@@ -1,11 +1,7 @@
 """The ``kinematics`` observation, in numpy (no pandas).
 
-An array (V, F) float32: row 0 is the ego, rows 1.. the V-1 vehicles nearest to the ego
-(Euclidean distance, in front *and* behind, within ``x_range``), sorted by distance; absent
-rows are zeros. Features (``features`` config): presence; x, y relative to the ego [m] divided
-by ``x_range`` and by the road width; vx, vy relative to the ego [m/s] divided by
-``speed_range``; cos_h, sin_h; heading / pi. The ego row holds its absolute velocity and its
-lateral position relative to the road centre (y / road width). Values are clipped to [-1, 1].
+A (V, F) float32 array clipped to [-1, 1]: row 0 the ego, rows 1.. the V-1 vehicles nearest to
+it within ``x_range``, absent rows zero; features and their scales: docs/design/envs.md.
 """
 
 from __future__ import annotations
@@ -17,7 +13,8 @@ from gymnasium import spaces
 class KinematicsObservation:
     name = "kinematics"
 
-    def __init__(self, env, vehicles_count=7, features=("presence", "x", "y", "vx", "vy", "cos_h", "sin_h"),
+    def __init__(self, env, vehicles_count=7,
+                 features=("presence", "x", "y", "vx", "vy", "cos_h", "sin_h"),
                  x_range=100.0, speed_range=40.0, **_):
         self.env = env
         self.vehicles_count = int(vehicles_count)
@@ -26,7 +23,8 @@ class KinematicsObservation:
         self.speed_range = float(speed_range)
 
     def space(self) -> spaces.Space:
-        return spaces.Box(-1.0, 1.0, shape=(self.vehicles_count, len(self.features)), dtype=np.float32)
+        shape = (self.vehicles_count, len(self.features))
+        return spaces.Box(-1.0, 1.0, shape=shape, dtype=np.float32)
 
     def observe(self) -> np.ndarray:
         tr = self.env.traffic

@@ -1,4 +1,4 @@
-"""The four scenarios: Highway, CutIn, Merge and StopAndGo."""
+"""The four scenarios: Highway, CutIn, Merge and StopAndGo (docs/design/envs.md)."""
 
 from __future__ import annotations
 
@@ -6,26 +6,31 @@ import numpy as np
 from highway_env.road.lane import LineType, SineLane, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
+from ..traffic.frenet import to_cartesian
 from ..traffic.road import Lane, RoadGeometry, straight_highway
-from ..traffic.state import KEEP, LEFT, RIGHT
+from ..traffic.state import KEEP, LEFT, RIGHT, make_traffic
 from .base import EpsilonEnv
-from .population import spawn_population
+from .population import check_population_fits, spawn_population
 
 ROAD_LENGTH = 10000.0  # [m]
 
 
-class HighwayEnv(EpsilonEnv):
+class HighwayScenarioEnv(EpsilonEnv):
     """Straight multi-lane highway (default 4 lanes) with dense heterogeneous traffic spawned
     ahead of and behind the ego."""
 
     EGO_X = 600.0  # [m] ego start, leaving room for traffic behind
+
+    def _check_config(self, config: dict) -> None:
+        check_population_fits(config, self.EGO_X, ROAD_LENGTH)
 
     def _build_road(self):
         lanes = self.config["lanes_count"]
         limit = float(self.config["speed_limit"])
         geometry = straight_highway(lanes, ROAD_LENGTH, speed_limit=limit)
         net = RoadNetwork.straight_road_network(lanes, length=ROAD_LENGTH, speed_limit=limit)
-        road = Road(network=net, np_random=self.np_random, record_history=self.config["show_trajectories"])
+        road = Road(network=net, np_random=self.np_random,
+                    record_history=self.config["show_trajectories"])
         return geometry, road
 
     def _ego_lane_choice(self) -> int:
@@ -36,32 +41,18 @@ class HighwayEnv(EpsilonEnv):
         cfg = self.config
         ego_lane = self._ego_lane_choice()
         self.traffic, self.styles = spawn_population(
-            self.np_random, self.geometry, list(range(self.main_lanes_count)), cfg["vehicles_count"],
-            cfg["vehicles_density"], cfg["behind_fraction"], cfg["driver_styles"], ego_lane,
-            self.EGO_X, float(cfg["ego_speed"]), float(cfg["ego_desired_speed"]),
+            self.np_random, self.geometry, list(range(self.main_lanes_count)),
+            cfg["vehicles_count"], cfg["vehicles_density"], cfg["behind_fraction"],
+            cfg["driver_styles"], ego_lane, self.EGO_X, float(cfg["ego_speed"]),
+            float(cfg["ego_desired_speed"]),
         )
         self.intentions = np.full(self.traffic.n, KEEP, dtype=np.int64)
 
 
-class CutInEnv(HighwayEnv):
-    """Highway plus drivers who cut into the ego's lane with small gaps.
-
-    A fraction ``cut_in_rate`` of the vehicles carries a hidden cut-in intention. Such a driver,
-    once it is in a lane next to the ego and just ahead of it (bumper gap within ``cut_in_gap``
-    [m], at most ``cut_in_max_speed_deficit`` [m/s] slower than the ego), starts its cut-in at
-    a random moment (hazard ``cut_in_hazard`` [1/s]) without any announcement (no indicator):
-
-    1. *drift*: for a time drawn from ``cut_in_drift`` [s] it drifts toward the ego's lane at
-       a lateral speed drawn from ``cut_in_drift_speed`` [m/s] (heading control; the drift stops
-       where its body would reach the lane line), the weak precursor real cut-ins show;
-       ``cut_in_drift: [0, 0]`` skips this phase;
-    2. *commit*: if the ego is still behind it within ``cut_in_gap[1] + 10`` m it steers
-       sharply (pure-pursuit look-ahead 0.8 s) into the ego's lane, ignoring MOBIL's safety
-       criterion (event ``cut_in`` with the gap then); otherwise it gives up and keeps its lane.
-
-    Each driver tries at most once. ``intentions`` (oracle only) shows the cut-in side from the
-    drift's start until the driver is in the ego's lane or gives up.
-    """
+class CutInEnv(HighwayScenarioEnv):
+    """Highway plus drivers (a fraction ``cut_in_rate``) who cut into the ego's lane with
+    small gaps: an unannounced slow drift toward the ego's lane, then a sharp commit ignoring
+    MOBIL's safety criterion. Mechanics and config keys: docs/design/envs.md."""
 
     COMMIT_LOOKAHEAD = 0.8  # [s]
     DRIFT_TAU = 0.4  # [s] heading time constant of the drift controller
@@ -69,9 +60,14 @@ class CutInEnv(HighwayEnv):
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
-        cfg.update({"cut_in_rate": 0.5, "lanes_count": 3, "vehicles_count": 30,
-                    "cut_in_gap": [3.0, 15.0], "cut_in_hazard": 0.8, "cut_in_max_speed_deficit": 6.0,
-                    "cut_in_drift": [0.5, 2.0], "cut_in_drift_speed": [0.2, 0.5]})
+        cfg.update({
+            "cut_in_rate": 0.5, "lanes_count": 3, "vehicles_count": 30,
+            "cut_in_gap": [3.0, 15.0],  # [m] bumper gap ahead of the ego that allows a cut-in
+            "cut_in_hazard": 0.8,  # [1/s] rate of starting a cut-in once it is allowed
+            "cut_in_max_speed_deficit": 6.0,  # [m/s] the cutter is at most this much slower
+            "cut_in_drift": [0.5, 2.0],  # [s] drift duration range before the commit
+            "cut_in_drift_speed": [0.2, 0.5],  # [m/s] lateral drift speed range
+        })
         return cfg
 
     def _spawn(self) -> None:
@@ -104,7 +100,8 @@ class CutInEnv(HighwayEnv):
         adjacent = (g.left_ids[lane] == ego_lane) | (g.right_ids[lane] == ego_lane)
         gap_lo, gap_hi = cfg["cut_in_gap"]
         ready = (self._cut_in_pending & adjacent & (lane == tr.target_lane) & ~tr.crashed
-                 & (ahead > gap_lo) & (ahead < gap_hi) & (tr.speed > tr.speed[0] - cfg["cut_in_max_speed_deficit"]))
+                 & (ahead > gap_lo) & (ahead < gap_hi)
+                 & (tr.speed > tr.speed[0] - cfg["cut_in_max_speed_deficit"]))
         ready &= self._event_rng.random(tr.n) < cfg["cut_in_hazard"] * dt
         for i in np.flatnonzero(ready):
             self._cut_in_pending[i] = False
@@ -115,11 +112,13 @@ class CutInEnv(HighwayEnv):
             if duration > 0:
                 u_lo, u_hi = cfg["cut_in_drift_speed"]
                 self._drift_left[i] = duration
-                self._drift_speed[i] = (1 if direction == LEFT else -1) * self._event_rng.uniform(u_lo, u_hi)
+                sign = 1 if direction == LEFT else -1
+                self._drift_speed[i] = sign * self._event_rng.uniform(u_lo, u_hi)
                 self._drift_lane[i] = ego_lane
                 self.traffic.mobil[i] = False
-                self.events.append({"type": "cut_in_drift", "time": float(self.time), "vehicle": int(i),
-                                    "gap": float(ahead[i]), "duration": duration})
+                self.events.append({"type": "cut_in_drift", "time": float(self.time),
+                                    "vehicle": int(i), "gap": float(ahead[i]),
+                                    "duration": duration})
             else:
                 self._commit(i, ego_lane, float(ahead[i]))
 
@@ -151,18 +150,20 @@ class CutInEnv(HighwayEnv):
             else:  # the ego is gone: give up, keep the lane
                 self.intentions[i] = KEEP
                 tr.mobil[i] = True
-                self.events.append({"type": "cut_in_abandoned", "time": float(self.time), "vehicle": int(i)})
+                self.events.append({"type": "cut_in_abandoned", "time": float(self.time),
+                                    "vehicle": int(i)})
 
     def _commit(self, i: int, ego_lane: int, gap: float) -> None:
         tr = self.traffic
-        self.events.append({"type": "cut_in", "time": float(self.time), "vehicle": int(i), "gap": gap})
+        self.events.append({"type": "cut_in", "time": float(self.time), "vehicle": int(i),
+                            "gap": gap})
         tr.target_lane[i] = ego_lane
         tr.mobil[i] = False
         tr.lookahead_time[i] = self.COMMIT_LOOKAHEAD
         self._cutting[i] = True
 
 
-class StopAndGoEnv(HighwayEnv):
+class StopAndGoEnv(HighwayScenarioEnv):
     """Congestion waves: a fraction ``braking_rate`` of the drivers brake hard at random
     moments (hazard 0.1 /s, -4 to -6 m/s^2 for 1.5-3 s, when faster than 10 m/s), then recover
     with their IDM; the followers' reactions propagate the wave backward."""
@@ -173,7 +174,8 @@ class StopAndGoEnv(HighwayEnv):
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
-        cfg.update({"braking_rate": 0.3, "lanes_count": 3, "vehicles_count": 40, "vehicles_density": 1.5})
+        cfg.update({"braking_rate": 0.3, "lanes_count": 3, "vehicles_count": 40,
+                    "vehicles_density": 1.5})
         return cfg
 
     def _spawn(self) -> None:
@@ -191,27 +193,22 @@ class StopAndGoEnv(HighwayEnv):
         released = braking & (self._brake_left <= 0)
         tr.accel_cmd[released] = np.nan
         self._cooldown = np.maximum(self._cooldown - dt, 0.0)
-        start = (self._wave_maker & ~braking & (self._cooldown <= 0) & (tr.speed > 10.0) & ~tr.crashed
-                 & (self._event_rng.random(tr.n) < self.HAZARD * dt))
+        start = (self._wave_maker & ~braking & (self._cooldown <= 0) & (tr.speed > 10.0)
+                 & ~tr.crashed & (self._event_rng.random(tr.n) < self.HAZARD * dt))
         if np.any(start):
             k = int(start.sum())
             tr.accel_cmd[start] = -self._event_rng.uniform(4.0, 6.0, k)
             self._brake_left[start] = self._event_rng.uniform(1.5, 3.0, k)
             self._cooldown[start] = self.COOLDOWN
             for i in np.flatnonzero(start):
-                self.events.append({"type": "hard_brake", "time": float(self.time), "vehicle": int(i),
-                                    "decel": float(-tr.accel_cmd[i])})
+                self.events.append({"type": "hard_brake", "time": float(self.time),
+                                    "vehicle": int(i), "decel": float(-tr.accel_cmd[i])})
 
 
-class MergeEnv(HighwayEnv):
-    """An on-ramp merging into the highway's right lane, with reactive main-road traffic.
-
-    Road: ``lanes_count`` main lanes plus a ramp (lane id ``lanes_count``): a straight approach
-    6.5 m outside the main road, an 80 m sine transition (as highway-env's merge-v0) and a
-    ``merge_length`` acceleration lane alongside the rightmost lane that ends; ramp vehicles
-    (hidden intention: merge left) must change into the main road before its end, and main-road
-    drivers yield by car following and MOBIL (politeness). The ego starts on the main road.
-    """
+class MergeEnv(HighwayScenarioEnv):
+    """An on-ramp (lane id ``lanes_count``) whose acceleration lane ends alongside the right
+    main lane; ramp vehicles must merge, main-road drivers yield by car following and MOBIL.
+    Road geometry: docs/design/envs.md."""
 
     MERGE_X = 780.0  # [m] start of the acceleration lane
     TRANSITION = 80.0  # [m]
@@ -221,8 +218,11 @@ class MergeEnv(HighwayEnv):
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
-        cfg.update({"lanes_count": 3, "vehicles_count": 30, "initial_lane_id": 2, "duration": 25.0,
-                    "ramp_vehicles_count": 5, "merge_length": 120.0})
+        cfg.update({
+            "lanes_count": 3, "vehicles_count": 30, "initial_lane_id": 2, "duration": 25.0,
+            "ramp_vehicles_count": 5,  # vehicles spawned on the ramp
+            "merge_length": 120.0,  # [m] length of the acceleration lane
+        })
         return cfg
 
     def _build_road(self):
@@ -237,10 +237,12 @@ class MergeEnv(HighwayEnv):
         x_end = self.MERGE_X + float(self.config["merge_length"])
         approach = StraightLane([0, y_acc + self.OFFSET], [x_sine, y_acc + self.OFFSET],
                                 line_types=[c, c], forbidden=True, speed_limit=limit)
-        sine = SineLane(approach.position(x_sine, -self.AMPLITUDE), approach.position(self.MERGE_X, -self.AMPLITUDE),
-                        self.AMPLITUDE, np.pi / self.TRANSITION, np.pi / 2, line_types=[c, c],
-                        forbidden=True, speed_limit=limit)
-        accel = StraightLane([self.MERGE_X, y_acc], [x_end, y_acc], line_types=[s, c], speed_limit=limit)
+        sine = SineLane(approach.position(x_sine, -self.AMPLITUDE),
+                        approach.position(self.MERGE_X, -self.AMPLITUDE), self.AMPLITUDE,
+                        np.pi / self.TRANSITION, np.pi / 2, line_types=[c, c], forbidden=True,
+                        speed_limit=limit)
+        accel = StraightLane([self.MERGE_X, y_acc], [x_end, y_acc], line_types=[s, c],
+                             speed_limit=limit)
         net.add_lane("j", "k", approach)
         net.add_lane("k", "b", sine)
         net.add_lane("b", "c", accel)
@@ -251,15 +253,13 @@ class MergeEnv(HighwayEnv):
         keep = np.concatenate([[True], np.diff(pts[:, 0]) > 1e-6])
         ramp = Lane(points=pts[keep], speed_limit=limit, left=lanes - 1, right=-1, ends=True)
         geometry = RoadGeometry(geometry.lanes + (ramp,))
-        road = Road(network=net, np_random=self.np_random, record_history=self.config["show_trajectories"])
+        road = Road(network=net, np_random=self.np_random,
+                    record_history=self.config["show_trajectories"])
         self.merge_end_x = x_end
         return geometry, road
 
     def _spawn(self) -> None:
         super()._spawn()
-        from ..traffic.frenet import to_cartesian
-        from ..traffic.state import make_traffic
-
         tr = self.traffic
         ramp_id = self.main_lanes_count
         ramp = self.geometry.lanes[ramp_id]
@@ -282,17 +282,7 @@ class MergeEnv(HighwayEnv):
             # merging drivers take any safe gap (MOBIL threshold below any gain)
             lc_threshold=-10.0, lc_timer=0.5 * rng.integers(0, 2, k),
         )
-        self.traffic = _concat(tr, add)
+        self.traffic = tr.concat(add)
         self.styles = np.concatenate([self.styles, np.full(k, 1)])
         self.intentions = np.concatenate([np.full(tr.n, KEEP), np.full(k, LEFT)]).astype(np.int64)
         self.ramp_vehicles = np.arange(tr.n, tr.n + k)
-
-
-def _concat(a, b):
-    from dataclasses import fields
-
-    from ..traffic.state import Traffic
-
-    return Traffic(**{f.name: np.concatenate([np.broadcast_to(getattr(a, f.name), a.x.shape),
-                                              np.broadcast_to(getattr(b, f.name), b.x.shape)])
-                      for f in fields(a)})

@@ -1,10 +1,7 @@
 """Driver styles: IDM / MOBIL parameter sets for timid, normal and aggressive drivers.
 
-Values follow Sunberg, Ho & Kochenderfer, "The value of inferring the internal state of traffic
-participants for autonomous freeway driving" (ACC 2017, Table I), which the highway-env
-maintainer points to for heterogeneous drivers (HighwayEnv#117). Two deliberate changes: the
-aggressive minimum gap is 1.0 m instead of 0 (EPSILON's most aggressive agent level uses 1.0 m),
-and desired speeds are fractions of the lane speed limit, drawn uniformly in ``v0_factor``.
+Values follow Sunberg, Ho & Kochenderfer (ACC 2017, Table I) with two deliberate changes; the
+sources and the changes are in docs/design/traffic.md.
 """
 
 from __future__ import annotations
@@ -25,7 +22,6 @@ STYLES: dict[str, dict[str, float | tuple[float, float]]] = {
 }
 STYLE_NAMES = tuple(STYLES)
 
-# What the planner assumes about a driver it cannot identify (EPSILON's `sim.agent` IDM block,
-# with a = 2.0, b = 1.67, T = 0.5 s, s0 = 1.0 m; we use the "normal" style's T and s0 because
-# the env's traffic keeps longer headways than EPSILON's simulator agents).
+# What the planner assumes about a driver it cannot identify (EPSILON's `sim.agent` IDM block
+# with the "normal" style's T and s0; docs/design/traffic.md).
 PLANNER_DEFAULT_AGENT = dict(a=2.0, b=1.67, T=1.0, s0=2.0, delta=4.0, lookahead_time=1.5)

@@ -1,17 +1,8 @@
 """The ego controller behind the ``semantic`` action space, shared by the env and the planners.
 
-A semantic action is (lateral, longitudinal), index ``3 * lateral + longitudinal``:
-
-- lateral ``KEEP`` (0): track the centre of the lane the ego is nearest to now (during an
-  unfinished lane change this returns to the nearer lane, i.e. cancels);
-  ``LEFT`` (1) / ``RIGHT`` (2): track the lane left / right of the nearest lane (no-op at the
-  road edge). Steering is pure pursuit (``traffic.sim.pure_pursuit_steer``).
-- longitudinal: the IDM (``traffic.idm``) with the ego parameters ``EGO_PARAMS`` and a desired
-  speed derived from the current speed v and the reference speed v_ref (the ego's desired
-  speed capped by the lane speed limit), as EPSILON's EUDM does:
-  ``ACCELERATE`` (0): v0 = min(v + 10, v_ref), with s0 and T scaled by 0.75 (more aggressive);
-  ``MAINTAIN`` (1): v0 = min(v, v_ref); ``DECELERATE`` (2): v0 = min(max(v - 10, 0), v_ref).
-  Car following stays active in every action: the ego never drives blindly into its leader.
+A semantic action is (lateral, longitudinal), index ``3 * lateral + longitudinal``: lateral
+KEEP / LEFT / RIGHT picks the lane pure pursuit tracks, longitudinal ACCELERATE / MAINTAIN /
+DECELERATE the IDM desired speed (car following stays on). Details: docs/design/traffic.md.
 """
 
 from __future__ import annotations
@@ -21,15 +12,12 @@ import numpy as np
 from .state import LEFT, RIGHT, Traffic
 
 ACCELERATE, MAINTAIN, DECELERATE = 0, 1, 2
-LATERAL_NAMES = ("LK", "LCL", "LCR")
 LONGITUDINAL_NAMES = ("A", "M", "D")
-SEMANTIC_ACTIONS = tuple(f"{lat}-{lon}" for lat in LATERAL_NAMES for lon in LONGITUDINAL_NAMES)
 
 SPEED_GAP = 10.0  # [m/s] EPSILON's acc_cmd_vel_gap / dec_cmd_vel_gap
 AGGRESSIVE_RATIO = 0.25  # EPSILON's lon_aggressive_ratio
 
-# Ego IDM / pure-pursuit parameters (EPSILON `sim.ego` where it applies: b = 1.67, T = 1.0,
-# s0 = 2.0, delta = 4; a = 1.5 m/s^2 between EPSILON's 1.0 and the traffic's "normal" 1.4-2.0).
+# Ego IDM / pure-pursuit parameters (EPSILON's `sim.ego` where it applies; docs/design/traffic.md)
 EGO_PARAMS = dict(a=1.5, b=1.67, T=1.0, s0=2.0, delta=4.0, b_max=6.0, gap_offset=0.0,
                   politeness=0.0, lc_threshold=0.1, b_safe=2.0, lookahead_time=1.5, lc_delay=1.0)
 

@@ -1,10 +1,9 @@
-"""The one conversion between the world frame and lane Frenet frames.
+"""The one conversion between the world frame and lane Frenet frames, vectorised.
 
-World: highway-env's frame, x forward, **y down**, heading positive toward +y.
-Frenet (EPSILON's convention): s [m] arc length along the lane centre line, d [m] positive to
-the **left** of the direction of travel, heading offset positive counter-clockwise (to the left).
-For a lane along +x this means ``d = -(y - y_lane)`` and ``dpsi = -(psi - psi_lane)``.
-All functions are vectorised over any leading shape.
+World: highway-env's frame, x forward, **y down**, heading positive toward +y. Frenet
+(EPSILON's): s [m] along the lane centre, d [m] positive to the **left**, heading offset
+positive counter-clockwise. For a lane along +x: ``d = -(y - y_lane)``,
+``dpsi = -(psi - psi_lane)``.
 """
 
 from __future__ import annotations

@@ -27,7 +27,8 @@ def traffic_from_scene(scene: Scene, agent_params: dict | None = None,
     v_ref = min(scene.desired_speed, scene.speed_limit)
     tr = make_traffic(
         m + 1,
-        x=cat(e.x, scene.x[idx]), y=cat(e.y, scene.y[idx]), heading=cat(e.heading, scene.heading[idx]),
+        x=cat(e.x, scene.x[idx]), y=cat(e.y, scene.y[idx]),
+        heading=cat(e.heading, scene.heading[idx]),
         speed=cat(e.speed, scene.speed[idx]), accel=cat(e.accel, 0.0),
         length=cat(e.length, scene.length[idx]), width=cat(e.width, scene.width[idx]),
         lane=cat(e.lane, 0), target_lane=cat(e.target_lane, 0),

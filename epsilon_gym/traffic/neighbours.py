@@ -44,7 +44,8 @@ def _scan(occ_sorted: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     prv = np.empty(occ_sorted.shape, dtype=np.int64)
     nxt[..., -1] = n
     prv[..., 0] = -1
-    nxt[..., :-1] = np.minimum.accumulate(np.where(occ_sorted, pos, n)[..., :0:-1], axis=-1)[..., ::-1]
+    after = np.where(occ_sorted, pos, n)[..., :0:-1]  # reversed, without position 0
+    nxt[..., :-1] = np.minimum.accumulate(after, axis=-1)[..., ::-1]
     prv[..., 1:] = np.maximum.accumulate(np.where(occ_sorted, pos, -1)[..., :-1], axis=-1)
     return nxt, prv
 
@@ -84,15 +85,18 @@ def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
         parts = [to_frenet(lane, tr.x, tr.y) for lane in road.lanes]
         s = np.stack([p[0] for p in parts], axis=-1)
         d = np.stack([p[1] for p in parts], axis=-1)
-        dpsi = np.stack([-(tr.heading - lane_heading(ln, p[0])) for ln, p in zip(road.lanes, parts)], axis=-1)
-        kappa = np.stack([lane_curvature(ln, p[0]) for ln, p in zip(road.lanes, parts)], axis=-1)
+        pairs = list(zip(road.lanes, parts, strict=True))
+        dpsi = np.stack([-(tr.heading - lane_heading(ln, p[0])) for ln, p in pairs], axis=-1)
+        kappa = np.stack([lane_curvature(ln, p[0]) for ln, p in pairs], axis=-1)
     x = tr.x[..., None]
-    on = (x >= road._x0 - 1.0) & (x <= road._x1 + np.where(road._ends, 0.0, 1.0)) & tr.active[..., None]
+    on = ((x >= road._x0 - 1.0) & (x <= road._x1 + np.where(road._ends, 0.0, 1.0))
+          & tr.active[..., None])
     occ = on & (np.abs(d) < 0.5 * road._w + half_w - OVERLAP_MIN)
     # neighbours on every lane at once: lanes become a batch axis
     lead, foll = sorted_neighbours(np.swapaxes(s, -1, -2), np.swapaxes(occ, -1, -2))
     nearest = np.argmin(np.where(on, np.abs(d), np.inf), axis=-1)
-    return LaneFrame(s, d, dpsi, kappa, occ, on, np.swapaxes(lead, -1, -2), np.swapaxes(foll, -1, -2), nearest)
+    return LaneFrame(s, d, dpsi, kappa, occ, on, np.swapaxes(lead, -1, -2),
+                     np.swapaxes(foll, -1, -2), nearest)
 
 
 @lru_cache(maxsize=256)

@@ -73,7 +73,8 @@ class RoadGeometry:
 
     def __post_init__(self) -> None:
         lanes = self.lanes
-        parallel = all(ln.is_straight and abs(ln.seg_dir[0, 1]) < 1e-12 and ln.seg_dir[0, 0] > 0 for ln in lanes)
+        parallel = all(ln.is_straight and abs(ln.seg_dir[0, 1]) < 1e-12 and ln.seg_dir[0, 0] > 0
+                       for ln in lanes)
         object.__setattr__(self, "parallel_x", parallel)
         object.__setattr__(self, "_x0", np.array([ln.points[0, 0] for ln in lanes]))
         object.__setattr__(self, "_x1", np.array([ln.points[-1, 0] for ln in lanes]))

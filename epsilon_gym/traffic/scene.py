@@ -59,10 +59,55 @@ class Scene:
 
 
 @dataclass(frozen=True)
+class FrenetSamples:
+    """A trajectory's Frenet profiles on its reference lane at times ``t`` [s]: s [m] (absolute
+    arc length) and d [m] (left-positive) with their first three time derivatives."""
+
+    t: np.ndarray
+    s: np.ndarray
+    s_dot: np.ndarray
+    s_ddot: np.ndarray
+    s_jerk: np.ndarray
+    d: np.ndarray
+    d_dot: np.ndarray
+    d_ddot: np.ndarray
+    d_jerk: np.ndarray
+
+
+@dataclass(frozen=True)
+class BezierPieces:
+    """Piecewise Bézier (s, d) profiles: scaled control points ``control_points`` (N, 2, 6),
+    piece start times ``t_lo`` (N,) [s] and durations ``T`` (N,) [s]; s is local, measured from
+    ``s_offset`` [m] on the reference lane."""
+
+    control_points: np.ndarray
+    t_lo: np.ndarray
+    T: np.ndarray
+    s_offset: float
+
+
+@dataclass(frozen=True)
+class TrajectoryMeta:
+    """Where a trajectory comes from: the scene time ``t0`` [s] its ``t`` starts at, the
+    ``planner`` ("ssc", "fallback", "eudm_rollout"), the fallback ``kind`` (None for a planned
+    one), the reference lane id; planner-specific parts (None when absent): the Frenet samples,
+    the Bézier pieces and the solver status and iteration count."""
+
+    t0: float = 0.0
+    planner: str = ""
+    kind: str | None = None
+    ref_lane: int | None = None
+    frenet: FrenetSamples | None = None
+    pieces: BezierPieces | None = None
+    solver_status: str = ""
+    iterations: int = 0
+
+
+@dataclass(frozen=True)
 class Trajectory:
-    """A planned ego trajectory sampled at times ``t`` [s] from the plan's start, world frame:
-    x, y [m], heading [rad], speed [m/s], accel [m/s^2], curvature [1/m] (left-positive).
-    ``meta`` carries planner-specific data (Frenet samples, corridor cubes, solver status)."""
+    """A planned ego trajectory sampled at times ``t`` [s] from the plan's start (``meta.t0``),
+    world frame: x, y [m], heading [rad], speed [m/s], accel [m/s^2], curvature [1/m]
+    (left-positive)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -71,12 +116,9 @@ class Trajectory:
     speed: np.ndarray
     accel: np.ndarray
     curvature: np.ndarray
-    meta: dict = field(default_factory=dict)
+    meta: TrajectoryMeta = field(default_factory=TrajectoryMeta)
 
-    def at(self, t: float) -> dict[str, float]:
-        """Linear interpolation of every sampled field at time t [s] (clamped to the ends)."""
-        out = {}
-        for name in ("x", "y", "speed", "accel", "curvature"):
-            out[name] = float(np.interp(t, self.t, getattr(self, name)))
-        out["heading"] = float(np.interp(t, self.t, np.unwrap(self.heading)))
-        return out
+    def age(self, now: float) -> float:
+        """Time [s] since the trajectory's start at scene time ``now`` [s]."""
+        return now - float(self.meta.t0)
+

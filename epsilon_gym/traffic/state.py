@@ -15,15 +15,6 @@ import numpy as np
 # Lateral intentions (hidden in the env, estimated by the planner).
 KEEP, LEFT, RIGHT = 0, 1, 2
 
-STATE_FIELDS = (
-    "x", "y", "heading", "speed", "accel", "steer", "lane", "target_lane", "lc_timer",
-    "accel_cmd", "steer_cmd", "mobil", "crashed", "active",
-)
-PARAM_FIELDS = (
-    "length", "width", "v0", "a", "b", "T", "s0", "delta", "b_max", "gap_offset",
-    "politeness", "lc_threshold", "b_safe", "lookahead_time", "lc_delay",
-)
-
 
 @dataclass
 class Traffic:
@@ -88,9 +79,17 @@ class Traffic:
             out[f.name] = np.array(np.broadcast_to(v, (batch,) + v.shape[-1:]))
         return Traffic(**out)
 
+    def concat(self, other: Traffic) -> Traffic:
+        """An unbatched world of ``self``'s vehicles followed by ``other``'s."""
+        return Traffic(**{
+            f.name: np.concatenate([np.broadcast_to(getattr(self, f.name), self.x.shape),
+                                    np.broadcast_to(getattr(other, f.name), other.x.shape)])
+            for f in fields(self)})
+
     def select(self, idx) -> Traffic:
         """The vehicles ``idx`` (last axis) of every field."""
-        return Traffic(**{f.name: np.asarray(getattr(self, f.name))[..., idx] for f in fields(self)})
+        return Traffic(**{f.name: np.asarray(getattr(self, f.name))[..., idx]
+                          for f in fields(self)})
 
 
 def make_traffic(n: int, **values) -> Traffic:
@@ -112,5 +111,6 @@ def make_traffic(n: int, **values) -> Traffic:
     for k, v in defaults.items():
         dtype = np.int64 if k in ints else bool if k in bools else float
         arr = np.asarray(v, dtype=dtype)
-        out[k] = np.array(np.broadcast_to(arr, arr.shape[:-1] + (n,)) if arr.ndim else np.full(n, arr))
+        out[k] = np.array(np.broadcast_to(arr, arr.shape[:-1] + (n,)) if arr.ndim
+                          else np.full(n, arr))
     return Traffic(**out)

@@ -37,7 +37,8 @@ def _rollout_digest(env_id: str, seed: int, steps: int = 12) -> str:
         scene = env.unwrapped.perceive()
         h.update(obs.tobytes())
         h.update(np.float64(r).tobytes())
-        h.update(json.dumps({k: v for k, v in info.items() if k != "action"}, sort_keys=True, default=str).encode())
+        shown = {k: v for k, v in info.items() if k != "action"}
+        h.update(json.dumps(shown, sort_keys=True, default=str).encode())
         h.update(scene.x.tobytes())
         if term or trunc:
             break
@@ -92,7 +93,8 @@ def test_cut_in_happens_in_cutin_env():
                 assert 0.0 < ev["gap"] < 25.0
     assert len(cut_ins) >= 3 and len(drifts) >= len(cut_ins)
     # without a drift phase the cut-in starts at once, with the configured gap
-    u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0, {"cut_in_drift": [0.0, 0.0], "cut_in_gap": [5.0, 10.0]})
+    u, _ = _run("epsilon_gym/CutIn-v0", "idm", 0,
+                {"cut_in_drift": [0.0, 0.0], "cut_in_gap": [5.0, 10.0]})
     evs = [ev for ev in u.events if ev["type"].startswith("cut_in")]
     assert evs and all(ev["type"] == "cut_in" and 5.0 < ev["gap"] < 10.0 for ev in evs)
     # no cut-ins without cut-in drivers
@@ -122,7 +124,8 @@ def test_cut_in_vehicle_enters_ego_lane():
 def test_cut_in_drift_is_slow_and_stays_in_lane():
     """During the drift the cutter moves toward the ego's lane at the drift speed (well below a
     lane change's ~1 m/s) without leaving its own lane; then it cuts in."""
-    env = gym.make("epsilon_gym/CutIn-v0", config={"cut_in_drift": [1.5, 2.0], "simulation_frequency": 10,
+    env = gym.make("epsilon_gym/CutIn-v0", config={"cut_in_drift": [1.5, 2.0],
+                                                   "simulation_frequency": 10,
                                                    "policy_frequency": 10})
     agent = make_agent("idm")
     for seed in range(10):
@@ -143,7 +146,7 @@ def test_cut_in_drift_is_slow_and_stays_in_lane():
             if term or trunc or (start and u.time > start["time"] + start["duration"] + 0.5):
                 break
         if len(track) > 10:
-            t, d, lane = map(np.array, zip(*track))
+            t, d, lane = map(np.array, zip(*track, strict=True))
             side = 1.0 if u.geometry.left_ids[own] == toward else -1.0
             speed = side * np.diff(d[3:]) / np.diff(t[3:])  # after the heading settles
             assert np.all(lane == own)
@@ -195,7 +198,8 @@ def test_render_gives_non_black_frame():
 
 
 def test_perceive_is_noisy_but_hides_intentions():
-    env = gym.make("epsilon_gym/CutIn-v0", config={"perception_noise": {"position_std": 0.5, "speed_std": 0.5}})
+    noise = {"position_std": 0.5, "speed_std": 0.5}
+    env = gym.make("epsilon_gym/CutIn-v0", config={"perception_noise": noise})
     env.reset(seed=0)
     u = env.unwrapped
     scene = u.perceive()
@@ -238,8 +242,8 @@ def test_ppo_trains_with_subproc_vec_env():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    vec = make_vec_env("epsilon_gym:epsilon_gym/Highway-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
-                       env_kwargs={"config": {"duration": 5}})
+    vec = make_vec_env("epsilon_gym:epsilon_gym/Highway-v0", n_envs=2, seed=0,
+                       vec_env_cls=SubprocVecEnv, env_kwargs={"config": {"duration": 5}})
     try:
         model = PPO("MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, seed=0, verbose=0)
         model.learn(total_timesteps=128)
@@ -251,11 +255,17 @@ def test_ppo_trains_with_subproc_vec_env():
 def test_continuous_ego_target_lane_follows_its_lane():
     """Under direct (continuous) control the perceived ego's target lane is the lane it is in,
     not the spawn lane."""
-    env = gym.make("epsilon_gym/Highway-v0", config={"action": {"type": "continuous"}, "initial_lane_id": 1})
+    env = gym.make("epsilon_gym/Highway-v0", config={"action": {"type": "continuous"},
+                                                     "initial_lane_id": 1})
     env.reset(seed=0)
     u = env.unwrapped
-    for _ in range(12):  # steer left until the ego is in lane 0
-        env.step(np.array([0.0, -0.02 if u.ego_lane == 1 else 0.0], dtype=np.float32))
+    for _ in range(12):  # steer left until the ego is in lane 0, then one step straight on
+        in_lane_0 = u.ego_lane == 0
+        _, _, terminated, truncated, _ = env.step(
+            np.array([0.0, 0.0 if in_lane_0 else -0.02], dtype=np.float32))
+        assert not (terminated or truncated)
+        if in_lane_0:
+            break
     assert u.ego_lane == 0
     ego = u.perceive().ego
     assert ego.lane == 0 and ego.target_lane == 0

@@ -24,8 +24,8 @@ def test_sb3_vec_video_recorder_writes_an_mp4(tmp_path):
     def make():
         return gym.make("epsilon_gym/Highway-v0", render_mode="rgb_array", config={"duration": 2})
 
-    venv = VecVideoRecorder(DummyVecEnv([make]), str(tmp_path), record_video_trigger=lambda s: s == 0,
-                            video_length=3)
+    venv = VecVideoRecorder(DummyVecEnv([make]), str(tmp_path),
+                            record_video_trigger=lambda s: s == 0, video_length=3)
     venv.seed(0)
     venv.reset()
     for _ in range(4):

@@ -21,7 +21,7 @@ def test_car_following_matches_highway_env_idm_vehicle():
     road = Road(net, np_random=np.random.default_rng(0))
     xs, vs, v0s = [100.0, 60.0, 20.0], [20.0, 28.0, 30.0], [20.0, 30.0, 30.0]
     vehicles = []
-    for x, v, v0 in zip(xs, vs, v0s):
+    for x, v, v0 in zip(xs, vs, v0s, strict=True):
         veh = IDMVehicle(road, net.get_lane(("0", "1", 0)).position(x, 0), speed=v, target_speed=v0,
                          enable_lane_change=False)
         veh.DELTA = 4.0
@@ -64,15 +64,17 @@ def test_sorted_neighbours_match_brute_force():
             lead, foll = sorted_neighbours(s, occ)
             for b in np.ndindex(shape[:-1]):
                 for i in range(shape[-1]):
-                    ahead = [j for j in range(shape[-1]) if occ[b][j] and j != i and s[b][j] > s[b][i]]
-                    behind = [j for j in range(shape[-1]) if occ[b][j] and j != i and s[b][j] < s[b][i]]
+                    members = [j for j in range(shape[-1]) if occ[b][j] and j != i]
+                    ahead = [j for j in members if s[b][j] > s[b][i]]
+                    behind = [j for j in members if s[b][j] < s[b][i]]
                     assert lead[b][i] == (min(ahead, key=lambda j: s[b][j]) if ahead else -1)
                     assert foll[b][i] == (max(behind, key=lambda j: s[b][j]) if behind else -1)
 
 
 def _sine_ramp() -> Lane:
     base = StraightLane([0, 14.5], [150, 14.5])
-    sine = SineLane(base.position(150, -3.25), base.position(230, -3.25), 3.25, np.pi / 80, np.pi / 2)
+    sine = SineLane(base.position(150, -3.25), base.position(230, -3.25), 3.25, np.pi / 80,
+                    np.pi / 2)
     pts = np.array([sine.position(s, 0) for s in np.linspace(0, sine.length, 161)])
     return Lane(points=pts)
 
@@ -93,7 +95,8 @@ def test_frenet_round_trip_straight_and_curved():
     np.testing.assert_allclose(s2, s, atol=5e-3)
     np.testing.assert_allclose(d2, d, atol=5e-3)
     h = rng.uniform(-0.3, 0.3, 200)
-    np.testing.assert_allclose(heading_to_frenet(ramp, s, heading_to_world(ramp, s, h)), h, atol=1e-9)
+    back = heading_to_frenet(ramp, s, heading_to_world(ramp, s, h))
+    np.testing.assert_allclose(back, h, atol=1e-9)
 
 
 def test_boxes_overlap():
