@@ -1,12 +1,15 @@
-"""Hand-made scenes and EUDM-like decisions for SSC's tests and benchmark (no env, no EUDM).
+"""Hand-made scenes and EUDM-like decisions for the planner tests and benchmarks (no env, no EUDM).
 
-``make_scene`` places the ego and other vehicles on lanes by arc length; ``make_decision``
-forward-simulates the ego with a constant acceleration along its lane and an optional smooth
-(quintic smoothstep) lane change, and the others at constant speed along their lanes: the same
-fields and 0.2 s sampling as ``EudmPlanner.plan``'s ``Decision``.
+``make_scene`` places the ego and ``Car``s on lanes of a road by arc length; ``make_decision``
+forward-simulates the ego (IDM or a constant acceleration, an optional smooth lane change) and
+the others at constant speed: the same fields and 0.2 s sampling as ``EudmPlanner.plan``.
 """
 
 from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -16,31 +19,72 @@ from .traffic.road import RoadGeometry, straight_highway
 from .traffic.scene import EgoState, Scene
 
 
-def make_scene(road: RoadGeometry | None = None, ego_lane: int = 1, ego_s: float = 100.0,
-               ego_speed: float = 25.0, ego_accel: float = 0.0, ego_d: float = 0.0,
-               agents: list[tuple] = (), time: float = 0.0,
-               position_std: float = 0.0, speed_limit: float | None = None) -> Scene:
-    """Scene with the ego at (lane, s [m], d [m]) and ``agents`` = [(lane, s [m], speed [m/s])
-    or (lane, s, speed, d [m])], all heading along their lanes (d left-positive)."""
-    road = road or straight_highway(4)
+@dataclass(frozen=True)
+class Car:
+    """A vehicle of a test scene: its ``lane`` id, ``ds`` [m] its centre ahead of the ego
+    (arc length on its lane minus the ego's), ``speed`` [m/s], ``d`` [m] offset from its lane
+    centre and ``d_dot`` [m/s] lateral speed (both left-positive), ``id`` (None: its 1-based
+    position in the scene), ``length`` and ``width`` [m]."""
+
+    lane: int
+    ds: float
+    speed: float
+    d: float = 0.0
+    d_dot: float = 0.0
+    id: int | None = None
+    length: float = 5.0
+    width: float = 2.0
+
+
+def _car(spec: Car | Mapping) -> Car:
+    if isinstance(spec, Car):
+        return spec
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"agents: expected a Car or a mapping of its fields, got {spec!r}")
+    fields = {f.name for f in dataclasses.fields(Car)}
+    unknown = set(spec) - fields
+    if unknown:
+        raise ValueError(f"agents: unknown key(s) {sorted(unknown)}; allowed: {sorted(fields)}")
+    return Car(**spec)
+
+
+def make_scene(agents: Sequence[Car | Mapping] = (), ego_lane: int = 1, ego_s: float = 500.0,
+               ego_speed: float = 25.0, lanes: int = 3, time: float = 0.0,
+               road: RoadGeometry | None = None, desired_speed: float = 30.0,
+               position_std: float = 0.0, ego_target_lane: int | None = None,
+               heading_std: float = 0.0, ego_accel: float = 0.0, ego_d: float = 0.0,
+               speed_limit: float | None = None) -> Scene:
+    """A scene on ``road`` (default ``straight_highway(lanes)``): the ego 5 x 2 m on lane
+    ``ego_lane`` at arc length ``ego_s`` [m], offset ``ego_d`` [m] (left-positive), heading
+    along it; ``agents`` are ``Car``s (or mappings of their fields), heading along their lanes
+    turned by their lateral speed. ``speed_limit`` [m/s] defaults to the ego lane's;
+    ``position_std`` [m] and ``heading_std`` [rad] are the noise levels the scene reports (no
+    noise is added)."""
+    road = road or straight_highway(lanes)
     lane = road.lanes[ego_lane]
-    ex, ey, eh = (float(a) for a in to_cartesian(lane, ego_s, ego_d))
-    xs, ys, hs, vs = [], [], [], []
-    for ag in agents:
-        ln, s, v = ag[:3]
-        x, y, h = to_cartesian(road.lanes[ln], s, ag[3] if len(ag) > 3 else 0.0)
+    ex, ey, eh = (float(v) for v in to_cartesian(lane, ego_s, ego_d))
+    target = ego_lane if ego_target_lane is None else ego_target_lane
+    ego = EgoState(x=ex, y=ey, heading=eh, speed=ego_speed, accel=ego_accel, length=5.0,
+                   width=2.0, lane=ego_lane, target_lane=target)
+    cars = [_car(a) for a in agents]
+    xs, ys, hs = [], [], []
+    for c in cars:
+        x, y, h = to_cartesian(road.lanes[c.lane], ego_s + c.ds, c.d)
+        dpsi = np.arcsin(np.clip(c.d_dot / max(float(c.speed), 1e-6), -1.0, 1.0))
         xs.append(float(x))
         ys.append(float(y))
-        hs.append(float(h))
-        vs.append(float(v))
-    m = len(xs)
-    ego = EgoState(x=ex, y=ey, heading=eh, speed=ego_speed, accel=ego_accel, length=5.0, width=2.0,
-                   lane=ego_lane, target_lane=ego_lane)
+        hs.append(float(h) - float(dpsi))  # world heading = lane heading - left-positive offset
     return Scene(time=time, ego=ego, road=road,
-                 speed_limit=speed_limit if speed_limit is not None else lane.speed_limit,
-                 desired_speed=30.0, ids=np.arange(1, m + 1), x=np.array(xs), y=np.array(ys),
-                 heading=np.array(hs), speed=np.array(vs), length=np.full(m, 5.0),
-                 width=np.full(m, 2.0), position_std=position_std)
+                 speed_limit=lane.speed_limit if speed_limit is None else speed_limit,
+                 desired_speed=desired_speed,
+                 ids=np.array([k + 1 if c.id is None else c.id for k, c in enumerate(cars)],
+                              dtype=np.int64),
+                 x=np.array(xs, dtype=float), y=np.array(ys, dtype=float),
+                 heading=np.array(hs, dtype=float),
+                 speed=np.array([c.speed for c in cars], dtype=float),
+                 length=np.array([c.length for c in cars], dtype=float),
+                 width=np.array([c.width for c in cars], dtype=float),
+                 position_std=position_std, heading_std=heading_std)
 
 
 def _smoothstep(u: np.ndarray) -> np.ndarray:
@@ -48,20 +92,22 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
     return u**3 * (10 - 15 * u + 6 * u * u)
 
 
-def _agent_rollout(scene: Scene, t: np.ndarray) -> dict:
-    """Every perceived vehicle at constant speed along its nearest lane, at times t (K,)."""
+def _agent_rollout(scene: Scene, t: np.ndarray) -> tuple[AgentRollout, np.ndarray]:
+    """Every perceived vehicle at constant speed along its nearest lane at times t (K,), and
+    those lanes' ids (K, M)."""
     road = scene.road
-    ag = {k: np.zeros((len(t), scene.n)) for k in ("x", "y", "heading", "speed", "s", "lane")}
-    for j in range(scene.n):  # test helper, not a hot path
+    x, y, heading, speed, lane = (np.zeros((len(t), scene.n)) for _ in range(5))
+    for j in range(scene.n):  # test fixture, not a hot path
         dists = [abs(float(to_frenet(la, scene.x[j], scene.y[j])[1])) for la in road.lanes]
         ln_id = int(np.argmin(dists))
         ln = road.lanes[ln_id]
         sj, dj = to_frenet(ln, scene.x[j], scene.y[j])
-        xa, ya, ha = to_cartesian(ln, sj + scene.speed[j] * t, np.full_like(t, dj))
-        ag["x"][:, j], ag["y"][:, j], ag["heading"][:, j] = xa, ya, ha
-        ag["speed"][:, j] = scene.speed[j]
-        ag["lane"][:, j] = ln_id
-    return ag
+        x[:, j], y[:, j], heading[:, j] = to_cartesian(ln, sj + scene.speed[j] * t,
+                                                       np.full_like(t, dj))
+        speed[:, j] = scene.speed[j]
+        lane[:, j] = ln_id
+    return AgentRollout(x=x, y=y, heading=heading, speed=speed, ids=scene.ids.copy(),
+                        length=scene.length.copy(), width=scene.width.copy()), lane
 
 
 def make_decision(scene: Scene, target_lane: int | None = None, accel: float | None = None,
@@ -81,21 +127,21 @@ def make_decision(scene: Scene, target_lane: int | None = None, accel: float | N
     k0 = 0 if include_t0 else 1
     n = int(round(horizon / dt))
     t_all = dt * np.arange(0, n + 1)
-    ag = _agent_rollout(scene, t_all)
+    ag, ag_lane = _agent_rollout(scene, t_all)
     s0, d0 = (float(a) for a in to_frenet(cur, ego.x, ego.y))
-    s_ag = np.zeros_like(ag["x"])
+    s_ag = np.zeros_like(ag.x)
     for j in range(scene.n):
-        s_ag[:, j] = to_frenet(cur, ag["x"][:, j], ag["y"][:, j])[0]
+        s_ag[:, j] = to_frenet(cur, ag.x[:, j], ag.y[:, j])[0]
     v = np.empty(n + 1)
     ds = np.empty(n + 1)
     v[0], ds[0] = ego.speed, 0.0
     lanes_watch = {ego.lane, tgt_id}
-    for k in range(n):  # test helper: simple explicit IDM integration
+    for k in range(n):  # test fixture: simple explicit IDM integration
         if accel is not None:
             a = accel
         else:
-            ahead = [(s_ag[k, j] - (s0 + ds[k]), ag["speed"][k, j]) for j in range(scene.n)
-                     if int(ag["lane"][k, j]) in lanes_watch and s_ag[k, j] > s0 + ds[k]]
+            ahead = [(s_ag[k, j] - (s0 + ds[k]), ag.speed[k, j]) for j in range(scene.n)
+                     if int(ag_lane[k, j]) in lanes_watch and s_ag[k, j] > s0 + ds[k]]
             gap, v_l = min(ahead) if ahead else (1e9, v[k])
             gap -= 5.0
             s_star = 2.0 + max(0.0, v[k] * 1.5 + v[k] * (v[k] - v_l) / (2 * np.sqrt(3.0)))
@@ -112,9 +158,8 @@ def make_decision(scene: Scene, target_lane: int | None = None, accel: float | N
     heading = np.unwrap(np.arctan2(np.gradient(y, t_all), np.gradient(x, t_all)))
     heading = np.where(v > 0.1, heading, lane_heading(cur, s0 + ds))
     sl = slice(k0, None)
-    agents = AgentRollout(**{k: ag[k][sl] for k in ("x", "y", "heading", "speed")},
-                          ids=scene.ids.copy(), length=scene.length.copy(),
-                          width=scene.width.copy())
+    agents = dataclasses.replace(ag, x=ag.x[sl], y=ag.y[sl], heading=ag.heading[sl],
+                                 speed=ag.speed[sl])
     lat = "LK" if tgt_id == ego.lane else ("LCL" if tgt_id < ego.lane else "LCR")
     acc = np.gradient(v, t_all)
     lon = "M" if accel is None or accel == 0 else ("A" if accel > 0 else "D")
@@ -140,13 +185,15 @@ def random_scenes(n: int, seed: int = 0, lanes: int = 4, vehicles: int = 15,
             ln, s = int(rng.integers(lanes)), float(rng.uniform(ego_s - 90.0, ego_s + 160.0))
             v = float(rng.uniform(12.0, 30.0))
             gap = s - ego_s
-            if ln == ego_lane and (abs(gap) < 12.0 or (gap > 0 and gap < 15.0 + 2.5 * max(0.0, ego_v - v))
-                                   or (gap < 0 and -gap < 15.0 + 2.5 * max(0.0, v - ego_v))):
+            too_close = abs(gap) < 12.0 or (gap > 0 and gap < 15.0 + 2.5 * max(0.0, ego_v - v)) \
+                or (gap < 0 and -gap < 15.0 + 2.5 * max(0.0, v - ego_v))
+            if ln == ego_lane and too_close:
                 continue
             if any(p[0] == ln and abs(p[1] - s) < 14.0 + 2.0 * abs(p[2] - v) for p in placed):
                 continue
             placed.append((ln, s, v))
-        scene = make_scene(road, ego_lane, ego_s, ego_v, agents=placed, position_std=position_std,
+        cars = [Car(ln, s - ego_s, v) for ln, s, v in placed]
+        scene = make_scene(cars, ego_lane, ego_s, ego_v, road=road, position_std=position_std,
                            time=float(rng.uniform(0.0, 100.0)))
         target = None
         if rng.random() < 0.5:
@@ -159,34 +206,3 @@ def random_scenes(n: int, seed: int = 0, lanes: int = 4, vehicles: int = 15,
             target = c if ok_b and ok_a else None
         out.append((scene, make_decision(scene, target_lane=target)))
     return out
-
-def make_lane_scene(agents: list[dict] = (), ego_lane: int = 1, ego_s: float = 500.0, ego_speed: float = 25.0,
-               lanes: int = 3, time: float = 0.0, road: RoadGeometry | None = None,
-               desired_speed: float = 30.0, position_std: float = 0.0,
-               ego_target_lane: int | None = None, heading_std: float = 0.0) -> Scene:
-    """A scene on ``straight_highway(lanes)``. Each agent is a dict with ``lane``, ``ds`` [m]
-    (centre ahead of the ego along the road), ``speed`` [m/s] and optional ``d`` [m] (offset
-    from its lane centre, left-positive), ``d_dot`` [m/s] (lateral speed, left-positive),
-    ``id``, ``length``, ``width``. ``position_std`` [m] and ``heading_std`` [rad] are the noise
-    levels the scene reports (no noise is added)."""
-    road = road or straight_highway(lanes)
-    ex, ey, eh = (float(v) for v in to_cartesian(road.lanes[ego_lane], ego_s, 0.0))
-    ego = EgoState(x=ex, y=ey, heading=eh, speed=ego_speed, accel=0.0, length=5.0, width=2.0,
-                   lane=ego_lane, target_lane=ego_lane if ego_target_lane is None else ego_target_lane)
-    xs, ys, hs, vs, ids, ls, ws = [], [], [], [], [], [], []
-    for k, a in enumerate(agents):
-        x, y, h = to_cartesian(road.lanes[a["lane"]], ego_s + a["ds"], a.get("d", 0.0))
-        v = float(a["speed"])
-        dpsi = np.arcsin(np.clip(a.get("d_dot", 0.0) / max(v, 1e-6), -1.0, 1.0))
-        xs.append(float(x))
-        ys.append(float(y))
-        hs.append(float(h) - float(dpsi))  # world heading = lane heading - left-positive offset
-        vs.append(v)
-        ids.append(int(a.get("id", k + 1)))
-        ls.append(float(a.get("length", 5.0)))
-        ws.append(float(a.get("width", 2.0)))
-    arr = lambda v, dt=float: np.array(v, dtype=dt)  # noqa: E731
-    return Scene(time=time, ego=ego, road=road, speed_limit=road.lanes[ego_lane].speed_limit,
-                 desired_speed=desired_speed, ids=arr(ids, np.int64), x=arr(xs), y=arr(ys),
-                 heading=arr(hs), speed=arr(vs), length=arr(ls), width=arr(ws),
-                 position_std=position_std, heading_std=heading_std)

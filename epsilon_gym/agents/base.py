@@ -32,6 +32,8 @@ class Agent(Protocol):
 _REGISTRY: dict[str, str | Callable[..., Agent]] = {
     "random": "epsilon_gym.agents.scripted:RandomAgent",
     "idm": "epsilon_gym.agents.scripted:IdmAgent",
+    "keep-accelerate": "epsilon_gym.agents.scripted:keep_accelerate",
+    "zero": "epsilon_gym.agents.scripted:ZeroAgent",
     "mpdm": "epsilon_gym.agents.eudm_agents:MpdmAgent",
     "eudm": "epsilon_gym.agents.eudm_agents:EudmAgent",
     "eudm-nocfb": "epsilon_gym.agents.eudm_agents:EudmNoCfbAgent",
@@ -64,10 +66,13 @@ def with_agent_config(agent: Agent, config: dict | None) -> dict:
 
 def planned_this_step(agent: Agent) -> bool:
     """Whether the agent's last ``act`` ran its planner (agents that track a stored plan
-    between replans, like ``eudm+ssc``, say ``last_info["replanned"] = False``); the decision
-    latency statistics use only these calls."""
+    between replans, like ``eudm+ssc``, say ``last_info.replanned = False``, or
+    ``last_info["replanned"]`` in a dict); the decision latency statistics use only these
+    calls."""
     info = getattr(agent, "last_info", None)
-    return bool(info.get("replanned", True)) if isinstance(info, dict) else True
+    if isinstance(info, dict):
+        return bool(info.get("replanned", True))
+    return bool(getattr(info, "replanned", True))
 
 
 def make_agent(name: str, **kwargs: Any) -> Agent:

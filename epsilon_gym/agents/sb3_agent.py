@@ -89,7 +89,7 @@ class Sb3Agent:
         if problems:
             trained = self.meta.get("env_config")
             hint = (f"; the model was trained with env config {json.dumps(trained)} "
-                    "(pass the same action/observation settings, e.g. evaluate --config)"
+                    "(pass the same action/observation settings, e.g. evaluate --env-config)"
                     if trained is not None else "")
             raise ValueError(f"sb3 model {self.path} does not fit this env: "
                              + "; ".join(problems) + hint)

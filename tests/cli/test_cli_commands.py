@@ -48,8 +48,8 @@ def test_every_command_takes_env_config_and_not_the_old_config(command, capsys):
 
 def test_train_takes_hyperparams_and_quality_takes_planner_config(tmp_path, capsys):
     assert parse("train", ["bc", "--out", "x", "--hyperparams", "h.yml"]).hyperparams == "h.yml"
-    args = parse("bench quality", ["--planner-config", '{"cfb_branch_prob": 0.2}'])
-    assert json.loads(args.planner_config) == {"cfb_branch_prob": 0.2}
+    args = parse("bench quality", ["--planner-config", '{"cfb": {"branch_prob": 0.2}}'])
+    assert json.loads(args.planner_config) == {"cfb": {"branch_prob": 0.2}}
     rc = main(["train", "ppo", "--out", str(tmp_path / "p"),
                "--hyperparams", str(tmp_path / "missing.yml")])
     assert rc == 2 and "--hyperparams file" in capsys.readouterr().err

@@ -45,9 +45,11 @@ def test_scaled_piece_derivatives_in_time():
     p = lambda tt: bz.scaled_eval(x, T, tt / T)  # noqa: E731
     # real control points are T * x
     assert np.allclose(p(t), bz.bezier_eval(T * x, t / T))
-    assert np.allclose(bz.scaled_eval(x, T, t / T, 1), (p(t + h) - p(t - h)) / (2 * h), rtol=1e-5, atol=1e-5)
+    assert np.allclose(bz.scaled_eval(x, T, t / T, 1), (p(t + h) - p(t - h)) / (2 * h),
+                       rtol=1e-5, atol=1e-5)
     v = lambda tt: bz.scaled_eval(x, T, tt / T, 1)  # noqa: E731
-    assert np.allclose(bz.scaled_eval(x, T, t / T, 2), (v(t + h) - v(t - h)) / (2 * h), rtol=1e-5, atol=1e-4)
+    assert np.allclose(bz.scaled_eval(x, T, t / T, 2), (v(t + h) - v(t - h)) / (2 * h),
+                       rtol=1e-5, atol=1e-4)
     rows = bz.scaled_derivative_rows(5, 2, T)
     assert np.allclose(rows @ x, bz.derivative_control_points(T * x, 2) / T**2)
 

@@ -8,18 +8,20 @@ import pytest
 from epsilon_gym.bench.ssc import bench_ssc
 from epsilon_gym.planners.control.fallback import fallback_trajectory
 from epsilon_gym.planners.ssc import SscConfig, SscFailure, SscPlanner
-from epsilon_gym.planners.ssc.grid import _interp_rows
+from epsilon_gym.planners.ssc.grid import interp_rows
 from epsilon_gym.planners.ssc.qp import QpConfig, evaluate
-from epsilon_gym.testing import make_decision, make_scene, random_scenes
+from epsilon_gym.testing import Car, make_decision, make_scene, random_scenes
 from epsilon_gym.traffic.collision import boxes_overlap
 from epsilon_gym.traffic.frenet import lane_heading, to_cartesian, to_frenet
 from epsilon_gym.traffic.road import Lane, RoadGeometry
 
-TRAFFIC = [(1, 150.0, 20.0), (0, 40.0, 24.0), (0, 190.0, 25.0), (2, 135.0, 23.0), (2, 50.0, 25.0)]
+# ego at s = 100 m in lane 1 of 4
+TRAFFIC = [Car(1, 50.0, 20.0), Car(0, -60.0, 24.0), Car(0, 90.0, 25.0), Car(2, 35.0, 23.0),
+           Car(2, -50.0, 25.0)]
 
 
 def _plans():
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=24.0, agents=TRAFFIC)
+    scene = make_scene(TRAFFIC, ego_lane=1, ego_s=100.0, ego_speed=24.0, lanes=4)
     return [(scene, make_decision(scene, target_lane=t)) for t in (None, 0, 2)]
 
 
@@ -36,7 +38,8 @@ def plans():
 def test_results_report_status_and_timing(plans):
     for _, _, res in plans:
         assert res.failure is None and res.status == "solved" and res.iterations > 0
-        assert set(res.timing_ms) >= {"grid", "corridor", "qp", "total"}
+        t = res.timing_ms
+        assert min(t.grid, t.corridor, t.qp) > 0 and t.total >= t.grid + t.corridor + t.qp
         assert len(res.cubes) >= 3 and res.trajectory.t[-1] >= 3.0
 
 
@@ -47,7 +50,7 @@ def test_every_cube_is_free_in_the_grid(plans):
         for c in res.cubes:
             i0, i1, j0, j1, k0, k1 = c.cells
             assert k1 > k0 and not occ[k0:k1, i0:i1 + 1, j0:j1 + 1].any()
-        for a, b in zip(res.cubes[:-1], res.cubes[1:]):
+        for a, b in zip(res.cubes[:-1], res.cubes[1:], strict=True):
             assert a.t_hi == pytest.approx(b.t_lo)  # touching in time
 
 
@@ -62,9 +65,9 @@ def test_cubes_keep_the_whole_footprint_clear(plans):
             t = np.linspace(c.t_lo, c.t_hi, 9)
             ss, dd = np.meshgrid(np.linspace(c.s_lo, c.s_hi, 7), np.linspace(c.d_lo, c.d_hi, 7))
             ex, ey, eh = to_cartesian(ref, ss.ravel(), dd.ravel())
-            xs = _interp_rows(t_ag, np.vstack([scene.x, ag.x]), t)
-            ys = _interp_rows(t_ag, np.vstack([scene.y, ag.y]), t)
-            hs = _interp_rows(t_ag, np.vstack([scene.heading, ag.heading]), t)
+            xs = interp_rows(t_ag, np.vstack([scene.x, ag.x]), t)
+            ys = interp_rows(t_ag, np.vstack([scene.y, ag.y]), t)
+            hs = interp_rows(t_ag, np.vstack([scene.heading, ag.heading]), t)
             hit = boxes_overlap(ex[None, :, None], ey[None, :, None], eh[None, :, None], 5.0, 2.0,
                                 xs[:, None], ys[:, None], hs[:, None], ag.length, ag.width)
             assert not hit.any()
@@ -74,8 +77,8 @@ def test_trajectory_inside_cubes_within_bounds_and_c2(plans):
     q = QpConfig()
     tol = 1e-3
     for _, _, res in plans:
-        meta = res.trajectory.meta
-        x, t_lo, T, s_off = meta["control_points"], meta["t_lo"], meta["T"], meta["s_offset"]
+        pc = res.trajectory.meta.pieces
+        x, t_lo, T, s_off = pc.control_points, pc.t_lo, pc.T, pc.s_offset
         for n, c in enumerate(res.cubes):
             t = np.linspace(t_lo[n], t_lo[n] + T[n], 101)[1:-1]
             ev = evaluate(x, t_lo, T, t, 2)
@@ -97,9 +100,9 @@ def test_trajectory_inside_cubes_within_bounds_and_c2(plans):
 
 def test_lane_change_reaches_target_lane(plans):
     for scene, dec, res in plans[1:]:
-        fr = res.trajectory.meta["frenet"]
-        assert abs(fr["d"][0]) == pytest.approx(4.0, abs=1e-6)
-        assert abs(fr["d"][-1]) < 0.3
+        fr = res.trajectory.meta.frenet
+        assert abs(fr.d[0]) == pytest.approx(4.0, abs=1e-6)
+        assert abs(fr.d[-1]) < 0.3
         lane_y = scene.road.lanes[dec.target_lane].points[0, 1]
         assert abs(res.trajectory.y[-1] - lane_y) < 0.3
 
@@ -116,14 +119,14 @@ def test_warm_start_reuses_the_solver():
 
 def test_infeasible_scene_gives_typed_failure_and_fallback():
     # a stopped car 9 m ahead of the ego at 20 m/s: the seed drives into it
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 109.0, 0.0)])
+    scene = make_scene([Car(1, 9.0, 0.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0, lanes=4)
     dec = make_decision(scene, accel=0.0)
     res = SscPlanner().plan(scene, dec)
     assert not res.ok and res.failure is SscFailure.INFEASIBLE_CORRIDOR and res.trajectory is None
     traj, kind = fallback_trajectory(scene, None, scene.time)
     assert kind == "max_brake" and traj.accel[0] == pytest.approx(-5.0)
     # an agent on top of the ego: the start itself is blocked
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 101.0, 20.0)])
+    scene = make_scene([Car(1, 1.0, 20.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0, lanes=4)
     res = SscPlanner().plan(scene, make_decision(scene))
     assert res.failure is SscFailure.INFEASIBLE_CORRIDOR
 
@@ -135,13 +138,15 @@ def test_bad_input_and_qp_failure_are_typed():
     x = dec.ego.x.copy()
     x[3] = np.nan
     es = dataclasses.replace(dec.ego, x=x)
-    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego=es)).failure is SscFailure.BAD_INPUT
+    bad = SscPlanner().plan(scene, dataclasses.replace(dec, ego=es))
+    assert bad.failure is SscFailure.BAD_INPUT
     short = dec.ego.head(1)
-    assert SscPlanner().plan(scene, dataclasses.replace(dec, ego=short)).failure is SscFailure.BAD_INPUT
+    bad = SscPlanner().plan(scene, dataclasses.replace(dec, ego=short))
+    assert bad.failure is SscFailure.BAD_INPUT
     # brake_step off: the start acceleration (0) then differs from the seed's braking, so the
     # nominal curve is not already feasible and one iteration cannot meet the tolerances
-    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9), emergency_qp=None,
-                        brake_step=np.inf)
+    starved = SscConfig(qp=QpConfig(max_iter=1, polish=False, accept_position=1e-9),
+                        emergency_qp=None, brake_step=np.inf)
     res = SscPlanner(starved).plan(scene, make_decision(scene, target_lane=0))
     assert res.failure is SscFailure.QP_FAILED and res.status and res.cubes
 
@@ -174,12 +179,13 @@ def test_frenet_round_trip_on_the_merge_ramp():
 def test_frenet_to_cartesian_kinematics_on_the_merge_ramp():
     road, _ = _sine_road()
     lane = road.lanes[0]
-    scene = make_scene(road, ego_lane=0, ego_s=95.0, ego_speed=15.0, ego_d=0.5, speed_limit=30.0)
+    scene = make_scene(road=road, ego_lane=0, ego_s=95.0, ego_speed=15.0, ego_d=0.5,
+                       speed_limit=30.0)
     res = SscPlanner().plan(scene, make_decision(scene, accel=1.0))
     assert res.ok, res.message
     tr = res.trajectory
-    fr = tr.meta["frenet"]
-    assert fr["s"][-1] > 160.0  # the whole ramp is crossed
+    fr = tr.meta.frenet
+    assert fr.s[-1] > 160.0  # the whole ramp is crossed
     t = tr.t
     vx, vy = np.gradient(tr.x, t), np.gradient(tr.y, t)
     inner = slice(2, -2)
@@ -187,7 +193,7 @@ def test_frenet_to_cartesian_kinematics_on_the_merge_ramp():
     assert np.allclose(tr.heading[inner], np.arctan2(vy, vx)[inner], atol=0.02)
     assert np.allclose(tr.accel[inner], np.gradient(tr.speed, t)[inner], atol=0.1)
     # the y-down frame: world heading follows the lane's, the offset keeps its sign
-    assert np.all(np.abs(tr.heading - lane_heading(lane, fr["s"])) < 0.2)
+    assert np.all(np.abs(tr.heading - lane_heading(lane, fr.s)) < 0.2)
     yaw_rate = np.gradient(np.unwrap(tr.heading), t)
     assert np.allclose(-yaw_rate[inner] / tr.speed[inner], tr.curvature[inner], atol=0.01)
 
@@ -215,7 +221,8 @@ def test_random_scenes_never_raise_and_keep_the_invariants():
             assert not occ[k0:k1, i0:i1 + 1, j0:j1 + 1].any()
         tr = res.trajectory
         assert np.all(np.isfinite(tr.x + tr.y + tr.heading + tr.speed + tr.accel + tr.curvature))
-        assert tr.x[0] == pytest.approx(scene.ego.x, abs=1e-3) and tr.y[0] == pytest.approx(scene.ego.y, abs=1e-3)
+        assert tr.x[0] == pytest.approx(scene.ego.x, abs=1e-3)
+        assert tr.y[0] == pytest.approx(scene.ego.y, abs=1e-3)
     assert failures <= 3
 
 
@@ -223,28 +230,31 @@ def test_seed_through_a_margin_becomes_a_lateral_nudge():
     """A slower car ahead in the next lane, leaning 1.7 m toward the ego's lane: passing it on
     the lane-centre seed violates SSC's margins, so the seeds are moved sideways and the
     trajectory passes it with a small nudge."""
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(2, 115.0, 15.0, 1.7)])
+    scene = make_scene([Car(2, 15.0, 15.0, d=1.7)], ego_lane=1, ego_s=100.0, ego_speed=20.0,
+                       lanes=4)
     res = SscPlanner().plan(scene, make_decision(scene, v_des=20.0))
     assert res.ok and "moved sideways" in res.message
-    d = res.trajectory.meta["frenet"]["d"]
+    d = res.trajectory.meta.frenet.d
     assert 0.15 < d.max() < 1.0  # nudged left, away from the car on the right
 
 
 def test_blocked_lane_change_falls_back_to_lane_keeping():
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(0, 101.0, 20.0)])
+    scene = make_scene([Car(0, 1.0, 20.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0, lanes=4)
     res = SscPlanner().plan(scene, make_decision(scene, target_lane=0))  # a car alongside
     assert res.ok and res.message.startswith("lane keeping instead")
-    assert np.all(np.abs(res.trajectory.y - 4.0) < 0.3) and res.trajectory.meta["ref_lane"] == 1
+    assert np.all(np.abs(res.trajectory.y - 4.0) < 0.3) and res.trajectory.meta.ref_lane == 1
     strict = SscPlanner(SscConfig(lane_keeping_retry=False, emergency_stop=None)).plan(
         scene, make_decision(scene, target_lane=0))
-    assert not strict.ok and strict.failure in (SscFailure.INFEASIBLE_CORRIDOR, SscFailure.QP_FAILED)
+    assert not strict.ok
+    assert strict.failure in (SscFailure.INFEASIBLE_CORRIDOR, SscFailure.QP_FAILED)
 
 
 def test_start_acceleration_steps_to_the_decisions_hard_braking():
     """The continuous actuator has no lag: when the behaviour planner brakes 5 m/s^2 and the
     ego does not brake yet, the plan starts braking at once (not after a jerk-limited ramp);
     a decision braking only a little harder than the ego keeps the measured start."""
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 200.0, 20.0)])
+    scene = make_scene([Car(1, 100.0, 20.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0,
+                       lanes=4)
     hard = make_decision(scene, accel=-5.0)
     res = SscPlanner().plan(scene, hard)
     assert res.ok and res.trajectory.accel[0] == pytest.approx(-5.0, abs=0.05)
@@ -259,7 +269,8 @@ def test_emergency_stop_brakes_and_swerves_around_a_vehicle_stopped_ahead():
     """A car stopped 30 m ahead, 1.2 m right of the lane centre, and a decision that keeps the
     speed: braking straight at 5 m/s^2 from 20 m/s needs 40 m, so the decision's corridor
     fails; the emergency stop brakes fully and its seeds move left around the car."""
-    scene = make_scene(ego_lane=1, ego_s=100.0, ego_speed=20.0, agents=[(1, 130.0, 0.0, -1.2)])
+    scene = make_scene([Car(1, 30.0, 0.0, d=-1.2)], ego_lane=1, ego_s=100.0, ego_speed=20.0,
+                       lanes=4)
     dec = make_decision(scene, accel=0.0)
     assert not SscPlanner(SscConfig(emergency_stop=None)).plan(scene, dec).ok
     res = SscPlanner().plan(scene, dec)

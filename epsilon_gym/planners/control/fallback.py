@@ -1,23 +1,8 @@
-"""Fallback trajectories when the motion planner fails: keep, stop comfortably, or brake hard.
+"""Fallback trajectories when the motion planner fails: keep the previous one, stop comfortably,
+follow the behaviour decision's own rollout, or brake hard (``fallback_trajectory``).
 
-Order (issue 4): the previous trajectory if it is still valid; else a comfortable stop along
-the current lane (``comfort_decel``) if it hits no vehicle ahead and brakes at least about as
-hard as the decision's ego rollout (the speed test below: a decision that brakes at 5 m/s^2
-for a cut-in must not become a 3 m/s^2 stop); else maximum braking
-(``max_decel``, the continuous action's limit) when it hits no vehicle ahead; else, when
-braking in the lane cannot avoid a collision (a cut-in at close range) and the behaviour
-decision's own ego rollout (EUDM's closed-loop forward simulation, e.g. an evasive lane
-change) is collision-free, that rollout (kind ``"decision"``); else maximum braking anyway.
-Vehicles behind are ignored for the stops: braking cannot avoid them.
-
-"Valid" for the previous trajectory: not expired (``min_remaining`` left), collision-free over
-``check_horizon`` against the other vehicles predicted at constant velocity *and*, when the
-current behaviour decision is given, against that decision's rollout of them (which knows
-about braking leaders and cut-ins), and no faster than the decision's own ego rollout by more
-than ``speed_tolerance`` (a stale plan that still accelerates while the behaviour planner now
-brakes is not kept). A previous fallback stop, like a new one, is only checked against the
-vehicles ahead, so a stop in progress is kept rather than softened. Every trajectory is world frame, t relative to ``meta["t0"]`` = the scene
-time it was made at.
+World frame; a trajectory's ``t`` is relative to ``meta.t0``, the scene time it was made at.
+The order and the validity rules: docs/design/epsilon.md.
 """
 
 from __future__ import annotations
@@ -28,8 +13,9 @@ import numpy as np
 
 from ...traffic.collision import boxes_overlap
 from ...traffic.frenet import lane_curvature, to_cartesian, to_frenet
-from ...traffic.scene import Scene, Trajectory
+from ...traffic.scene import Scene, Trajectory, TrajectoryMeta
 from ..decision import Decision
+from ..ssc.grid import interp_rows
 
 
 @dataclass(frozen=True)
@@ -46,14 +32,6 @@ class FallbackConfig:
     margin: float = 0.3
     speed_tolerance: float = 1.5
     sample_dt: float = 0.1
-
-
-def _interp_cols(t_src: np.ndarray, v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    k = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, max(len(t_src) - 2, 0))
-    if len(t_src) < 2:
-        return np.repeat(v[:1], len(t), axis=0)
-    w = np.clip((t - t_src[k]) / (t_src[k + 1] - t_src[k]), 0.0, 1.0)[:, None]
-    return v[k] * (1 - w) + v[k + 1] * w
 
 
 def predictions(scene: Scene, rel: np.ndarray, decision: Decision | None = None) -> list[tuple]:
@@ -74,7 +52,7 @@ def predictions(scene: Scene, rel: np.ndarray, decision: Decision | None = None)
         hs = np.unwrap(np.asarray(ag.heading, float).reshape(len(t), m), axis=0)
         length = np.broadcast_to(np.asarray(ag.length, float), (m,))
         width = np.broadcast_to(np.asarray(ag.width, float), (m,))
-        out.append((_interp_cols(t, xs, rel), _interp_cols(t, ys, rel), _interp_cols(t, hs, rel),
+        out.append((interp_rows(t, xs, rel), interp_rows(t, ys, rel), interp_rows(t, hs, rel),
                     length, width))
     return out
 
@@ -107,7 +85,8 @@ def collides(scene: Scene, traj: Trajectory, tau: float, horizon: float, margin:
     return False
 
 
-def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1, kind: str = "stop") -> Trajectory:
+def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1,
+                    kind: str = "stop") -> Trajectory:
     """Constant deceleration [m/s^2] to standstill along the ego's current lane, keeping its
     lateral offset, heading along the lane."""
     ego = scene.ego
@@ -123,7 +102,7 @@ def stop_trajectory(scene: Scene, decel: float, sample_dt: float = 0.1, kind: st
     accel = np.where(t < t_stop, -decel, 0.0)
     curv = np.where(speed > 0.0, lane_curvature(lane, s), 0.0)
     return Trajectory(t=t, x=x, y=y, heading=heading, speed=speed, accel=accel, curvature=curv,
-                      meta={"planner": "fallback", "kind": kind, "t0": scene.time})
+                      meta=TrajectoryMeta(t0=scene.time, planner="fallback", kind=kind))
 
 
 def _faster_than_decision(prev: Trajectory, tau: float, horizon: float, decision: Decision,
@@ -147,19 +126,20 @@ def decision_trajectory(scene: Scene, decision: Decision) -> Trajectory:
     curvature = np.where(speed > 0.5, np.gradient(heading) / ds, 0.0)
     return Trajectory(t=decision.times_from(scene.time), x=x, y=y, heading=heading, speed=speed,
                       accel=np.asarray(es.accel, float), curvature=curvature,
-                      meta={"planner": "eudm_rollout", "kind": "decision", "t0": scene.time,
-                            "ref_lane": int(decision.target_lane)})
+                      meta=TrajectoryMeta(t0=scene.time, planner="eudm_rollout", kind="decision",
+                                          ref_lane=int(decision.target_lane)))
 
 
 def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                         config: FallbackConfig | None = None,
                         decision: Decision | None = None) -> tuple[Trajectory, str]:
-    """(trajectory, kind) with kind in {"previous", "comfort_stop", "decision", "max_brake"}; ``now`` [s]
-    is the scene time, ``previous.meta["t0"]`` the time that trajectory started; ``decision``
-    (optional) the current behaviour decision, used to judge validity (module docstring)."""
+    """(trajectory, kind) with kind in {"previous", "comfort_stop", "decision", "max_brake"};
+    ``now`` [s] is the scene time, ``previous.meta.t0`` the time that trajectory started;
+    ``decision`` (optional) the current behaviour decision, used to judge validity
+    (docs/design/epsilon.md)."""
     cfg = config or FallbackConfig()
     if previous is not None and len(previous.t) >= 2:
-        tau = now - float(previous.meta.get("t0", now))
+        tau = previous.age(now)
         remaining = float(previous.t[-1]) - tau
         horizon = min(cfg.check_horizon, remaining)
         if tau >= 0.0 and remaining >= cfg.min_remaining \
@@ -167,7 +147,7 @@ def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                     previous, tau, horizon, decision, now, cfg.speed_tolerance)) \
                 and not collides(scene, previous, tau, horizon, cfg.margin, dt=cfg.check_dt,
                                  decision=decision,
-                                 ahead_only=previous.meta.get("planner") == "fallback"):
+                                 ahead_only=previous.meta.planner == "fallback"):
             return previous, "previous"
     stop = stop_trajectory(scene, cfg.comfort_decel, cfg.sample_dt, "comfort_stop")
     horizon = min(cfg.check_horizon, float(stop.t[-1]))
@@ -183,6 +163,7 @@ def fallback_trajectory(scene: Scene, previous: Trajectory | None, now: float,
                     decision=decision):
             seed = decision_trajectory(scene, decision)
             horizon = min(cfg.check_horizon, float(seed.t[-1]))
-            if not collides(scene, seed, 0.0, horizon, cfg.margin, dt=cfg.check_dt, decision=decision):
+            if not collides(scene, seed, 0.0, horizon, cfg.margin, dt=cfg.check_dt,
+                            decision=decision):
                 return seed, "decision"
     return brake, "max_brake"

@@ -1,16 +1,9 @@
 """Trajectory tracking for the env's ``continuous`` action: pure pursuit + speed feedback.
 
-Action: ``[a_norm, steer_norm]`` in [-1, 1], acceleration = 5 a_norm [m/s^2], front-wheel angle
-= (pi/4) steer_norm [rad], world frame (y down): **positive steering turns toward +y** (to the
-driver's right). The env holds the action for a whole policy period ``dt`` [s] (0.5 s at its
-default 2 Hz), so both loops aim at where the vehicle should be over that period:
-
-- steering: pure pursuit on the trajectory's path from the vehicle's projection onto it, goal at
-  L = max(L_min, v (t_la + dt/2)) ahead along the path; the arc through the goal has curvature
-  k = 2 sin(alpha) / L, realised by the kinematic bicycle of ``traffic/bicycle.py`` (reference
-  point at mid-length, so path curvature = 2 sin(beta) / length, beta = atan(tan(delta) / 2));
-- speed: a = (v_ref(t+dt) - v_ref(t)) / dt (feedforward, the mean planned acceleration over the
-  hold) + k_v (v_ref(t) - v) + k_s (s_ref(t) - s) with s the arc length along the path.
+Action ``[a_norm, steer_norm]`` in [-1, 1]: acceleration 5 a_norm [m/s^2], front-wheel angle
+(pi/4) steer_norm [rad], world frame (y down, positive steering turns toward +y). Both loops aim
+at where the vehicle should be over the hold period ``dt``; the control law:
+docs/design/epsilon.md.
 """
 
 from __future__ import annotations
@@ -39,7 +32,8 @@ def _arc_length(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
 
 
-def _project(px: float, py: float, x: np.ndarray, y: np.ndarray, s: np.ndarray) -> tuple[float, float]:
+def _project(px: float, py: float, x: np.ndarray, y: np.ndarray,
+             s: np.ndarray) -> tuple[float, float]:
     """Arc length of the foot of (px, py) on the polyline and the signed lateral error [m]
     (positive toward +y of the path direction, world frame)."""
     dx, dy = np.diff(x), np.diff(y)
@@ -52,13 +46,27 @@ def _project(px: float, py: float, x: np.ndarray, y: np.ndarray, s: np.ndarray) 
     return float(s[k] + u[k] * n), float(lat)
 
 
+@dataclass(frozen=True)
+class TrackingDiagnostics:
+    """One control step: lateral error [m] (toward +y of the path), speed error [m/s] and
+    station error [m] (reference minus actual), commanded acceleration [m/s^2] and front-wheel
+    angle [rad], pure-pursuit look-ahead distance [m]."""
+
+    lateral_error: float
+    speed_error: float
+    station_error: float
+    accel: float
+    steer: float
+    lookahead: float
+
+
 class TrajectoryTracker:
     """Turns a world-frame ``Trajectory`` into the ``continuous`` action (see module docstring).
-    ``last`` holds the latest diagnostics (errors [m, m/s], commands [m/s^2, rad])."""
+    ``last``: the latest ``TrackingDiagnostics`` (None before the first tracked step)."""
 
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
-        self.last: dict[str, float] = {}
+        self.last: TrackingDiagnostics | None = None
 
     def control(self, ego: EgoState, traj: Trajectory, t: float) -> np.ndarray:
         """Action for the ego at ``t`` [s] since the trajectory's start."""
@@ -99,6 +107,6 @@ class TrajectoryTracker:
         accel = float(np.clip(a_ff + cfg.k_v * e_v + cfg.k_s * e_s, -ACCEL_RANGE, ACCEL_RANGE))
         if v_now <= 0.05 and v_next <= 0.05 and v < 0.5:
             accel = -ACCEL_RANGE  # hold the stop
-        self.last = {"lateral_error": lat, "speed_error": e_v, "station_error": e_s,
-                     "accel": accel, "steer": steer, "lookahead": look}
+        self.last = TrackingDiagnostics(lateral_error=lat, speed_error=e_v, station_error=e_s,
+                                        accel=accel, steer=steer, lookahead=look)
         return np.array([accel / ACCEL_RANGE, steer / STEER_RANGE], dtype=np.float32)

@@ -1,5 +1,5 @@
 """SSC: spatio-temporal semantic corridor motion planner (s-d-t grid, cubes, Bézier QP on OSQP)."""
 
-from .planner import SscConfig, SscFailure, SscPlanner, SscResult
+from .planner import SscConfig, SscFailure, SscPlanner, SscResult, SscTimings
 
-__all__ = ["SscConfig", "SscFailure", "SscPlanner", "SscResult"]
+__all__ = ["SscConfig", "SscFailure", "SscPlanner", "SscResult", "SscTimings"]

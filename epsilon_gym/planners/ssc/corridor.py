@@ -1,25 +1,9 @@
-"""Spatio-temporal semantic corridor: free s-d-t cubes around the behaviour planner's seed.
+"""Spatio-temporal semantic corridor: free s-d-t cubes around the behaviour planner's seeds.
 
-Seeds are the ego's states (s [m], d [m]) at t_k = k * t_res [s], seed 0 being the measured
-start. A cube starting at seed i first grows in +t: it spans the most layers m <= ``max_t_cells``
-for which the bounding box of seeds i..i+m is free in every layer (EPSILON grows time last,
-by at most 2 layers; long pieces matter here because a piece's stiffest jerk mode scales with
-T^-6, which is what makes OSQP crawl on 0.2 s pieces). It is then inflated round-robin in
-+s, -s, +d, -d (O(1) free checks on the summed-area table of the union of its layers) up to the
-longitudinal reachability caps; while the seed moves laterally (a lane change) it first grows
-in d alone by up to a lane width, so that the cube keeps lateral room rather than reaching far
-ahead along the target lane only. The next cube starts from seed i+m, so consecutive cubes touch
-in time and share that seed in space. A seed whose box from the previous one is blocked is
-first moved sideways by up to ``seed_shift_max`` (nearest free position): the behaviour
-planner's margins are not SSC's, and a seed passing 0.3 m too close to a merging car should
-become a small lateral nudge, not a failure (the QP still tracks the original seed). Neighbours that overlap by less than a
-margin are then relaxed toward each other where the grid allows. Since the grid is the ego
-reference point's configuration space (see ``grid.py``), a free cube is safe for the footprint.
-
-Semantic association per cube: its speed bound is the speed limit of the lane holding its first
-seed (or the scene's), never below what the start speed can brake down to; its lateral speed
-bound shrinks at low speed (a car cannot slide sideways); lane-change timing is the seed's
-(through the cube chain and the QP's proximity cost).
+Seeds are the ego's (s [m], d [m]) at t_k = k t_res [s], seed 0 the measured start. Each cube
+grows in +t first (up to ``max_t_cells`` layers), then round-robin in s and d on summed-area
+tables; consecutive cubes share a seed. Growth order, seed repair, relaxation and the semantic
+bounds: docs/design/ssc.md.
 """
 
 from __future__ import annotations
@@ -56,7 +40,7 @@ class CorridorConfig:
     lateral_room: float = 4.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class Cube:
     """An axis-aligned free box: t in [t_lo, t_hi] [s] (relative), s in [s_lo, s_hi] [m]
     (absolute reference-lane arc length), d in [d_lo, d_hi] [m]; its semantic bounds
@@ -75,15 +59,17 @@ class Cube:
     seeds: tuple[int, int]
 
 
-@dataclass
+@dataclass(frozen=True)
 class CorridorResult:
-    """The cubes, or a failure reason; whether the horizon was truncated; how many seeds were
-    moved sideways out of blocked cells."""
+    """The cubes, or a failure reason (and the index of the first seed of the blocked pair);
+    whether the horizon was truncated; how many seeds were moved sideways out of blocked
+    cells."""
 
     cubes: list[Cube]
     failure: str | None = None
     truncated: bool = False
     repaired: int = 0
+    failed_seed: int | None = None
 
 
 def _count(sat: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> int:
@@ -91,7 +77,8 @@ def _count(sat: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> int:
     return it(i1 + 1, j1 + 1) - it(i0, j1 + 1) - it(i1 + 1, j0) + it(i0, j0)
 
 
-def _grow(sat: np.ndarray, box: list[int], axis: int, sign: int, limit: int, step: int) -> tuple[int, bool]:
+def _grow(sat: np.ndarray, box: list[int], axis: int, sign: int, limit: int,
+          step: int) -> tuple[int, bool]:
     """Advance one face of ``box`` [i0, i1, j0, j1] by up to ``step`` free planes, not beyond
     ``limit``. Returns (planes added, face still open)."""
     i0, i1, j0, j1 = box
@@ -129,8 +116,8 @@ def inflate_rect(sat: np.ndarray, box: list[int], caps: tuple[int, int, int, int
     box = list(box)
     if lateral_first > 0:
         for sign, slot, limit in ((1, 3, caps[3]), (-1, 2, caps[2])):
-            m, _ = _grow(sat, box, 1, sign, sign * min(sign * limit, sign * box[slot] + lateral_first),
-                         lateral_first)
+            reach = sign * min(sign * limit, sign * box[slot] + lateral_first)
+            m, _ = _grow(sat, box, 1, sign, reach, lateral_first)
             box[slot] += sign * m
     faces = [(0, 1, caps[1], step_s, 1), (0, -1, caps[0], step_s, 0),
              (1, 1, caps[3], step_d, 3), (1, -1, caps[2], step_d, 2)]
@@ -167,14 +154,30 @@ def _strip(c: list[int], slot: int, sign: int, m: int) -> list[int]:
     return box
 
 
+def _grow_face(free, c: list[int], slot: int, sign: int, room: int) -> None:
+    """Move face ``slot`` of cube c (in place) outward by up to ``room`` planes while the added
+    strip is ``free`` (binary search)."""
+    if free(_strip(c, slot, sign, room)):
+        c[slot] += sign * room
+        return
+    lo, hi = 0, room
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if free(_strip(c, slot, sign, mid)):
+            lo = mid
+        else:
+            hi = mid
+    c[slot] += sign * lo
+
+
 def _relax(grid: SdtGrid, cubes: list[list[int]], margin_s: int, margin_d: int) -> None:
     """Grow neighbouring cubes (cells [i0, i1, j0, j1, k0, k1], in place) toward each other where
     their s or d overlap is below the margin, as far as the grid is free over each cube's
-    layers (binary search on the added strip)."""
+    layers."""
     def free(box: list[int]) -> bool:
         return grid.box_free(box[4], box[5], box[0], box[1], box[2], box[3])
 
-    for a, b in zip(cubes[:-1], cubes[1:]):
+    for a, b in zip(cubes[:-1], cubes[1:], strict=True):
         for lo_slot, hi_slot, margin in ((0, 1, margin_s), (2, 3, margin_d)):
             need = margin - (min(a[hi_slot], b[hi_slot]) - max(a[lo_slot], b[lo_slot]) + 1)
             if need <= 0:
@@ -182,19 +185,8 @@ def _relax(grid: SdtGrid, cubes: list[list[int]], margin_s: int, margin_d: int) 
             for c, other in ((a, b), (b, a)):
                 for slot, sign in ((hi_slot, 1), (lo_slot, -1)):
                     room = min(need, (other[slot] - c[slot]) * sign)
-                    if room <= 0:
-                        continue
-                    if free(_strip(c, slot, sign, room)):
-                        c[slot] += sign * room
-                        continue
-                    lo, hi = 0, room
-                    while hi - lo > 1:
-                        mid = (lo + hi) // 2
-                        if free(_strip(c, slot, sign, mid)):
-                            lo = mid
-                        else:
-                            hi = mid
-                    c[slot] += sign * lo
+                    if room > 0:
+                        _grow_face(free, c, slot, sign, room)
 
 
 def _repair_seed(grid: SdtGrid, si: np.ndarray, di: np.ndarray, i: int, cfg: CorridorConfig,
@@ -225,8 +217,62 @@ def _repair_seed(grid: SdtGrid, si: np.ndarray, di: np.ndarray, i: int, cfg: Cor
     return False
 
 
-def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_limit: np.ndarray,
-                   v0: float, cfg: CorridorConfig = CorridorConfig()) -> CorridorResult:
+def _time_span(grid: SdtGrid, si: np.ndarray, di: np.ndarray, i: int, n_seeds: int,
+               max_t_cells: int) -> tuple[int, list[int] | None, str]:
+    """The most layers m (<= ``max_t_cells``) for which the cell box of seeds i..i+m is free in
+    every layer, that box [i0, i1, j0, j1], and why it stops ("is blocked", "leaves the grid")."""
+    _, n_s, n_d = grid.occ.shape
+    m_best, box, what = 0, None, "is blocked"
+    b = [int(si[i]), int(si[i]), int(di[i]), int(di[i])]
+    for m in range(1, min(max_t_cells, n_seeds - 1 - i) + 1):
+        b = [min(b[0], int(si[i + m])), max(b[1], int(si[i + m])),
+             min(b[2], int(di[i + m])), max(b[3], int(di[i + m]))]
+        if b[0] < 0 or b[1] >= n_s or b[2] < 0 or b[3] >= n_d:
+            what = "leaves the grid"
+            break
+        if not grid.box_free(i, i + m, *b):
+            break
+        m_best, box = m, list(b)
+    return m_best, box, what
+
+
+def _inflate_span(grid: SdtGrid, seeds: np.ndarray, box: list[int], i: int, j: int, v0: float,
+                  v_top: float, cfg: CorridorConfig) -> list[int]:
+    """The seed box of layers i..j-1 inflated within the longitudinal reachability caps (and
+    first sideways when the seeds move laterally)."""
+    _, n_s, n_d = grid.occ.shape
+    dt = grid.t_res
+    s0 = float(seeds[0, 0])
+    lo, _ = _reach(v0, i * dt, v_top, cfg.a_max, cfg.a_min)
+    _, up = _reach(v0, j * dt, v_top, cfg.a_max, cfg.a_min)
+    cap_lo = int(grid.s_cell(s0 + lo - cfg.cap_margin))
+    cap_hi = int(grid.s_cell(s0 + up + cfg.cap_margin))
+    caps = (max(0, min(cap_lo, box[0])), min(n_s - 1, max(cap_hi, box[1])), 0, n_d - 1)
+    lateral = abs(float(seeds[j, 1] - seeds[i, 1])) > cfg.lateral_motion
+    return inflate_rect(grid.slab_sat(i, j), box, caps, cfg.step_s, cfg.step_d,
+                        int(round(cfg.lateral_room / grid.d_res)) if lateral else 0)
+
+
+def _cube(grid: SdtGrid, cells: list[int], span: tuple[int, int], seed_speed: np.ndarray,
+          v_limit: np.ndarray, v0: float, cfg: CorridorConfig) -> Cube:
+    """The cube of ``cells`` (i0, i1, j0, j1, k0, k1) with its semantic speed bounds."""
+    i0, i1, j0, j1, k0, k1 = cells
+    a, b = span
+    dt = grid.t_res
+    v_seed = float(np.min(seed_speed[a:b + 1]))
+    d_dot = min(cfg.d_dot_max, max(cfg.d_dot_min, cfg.d_dot_ratio * v_seed))
+    v_floor = v0 + cfg.a_min * k0 * dt  # what the start speed can brake down to
+    return Cube(
+        t_lo=k0 * dt, t_hi=k1 * dt,
+        s_lo=grid.s_origin + i0 * grid.s_res, s_hi=grid.s_origin + (i1 + 1) * grid.s_res,
+        d_lo=grid.d_origin + j0 * grid.d_res, d_hi=grid.d_origin + (j1 + 1) * grid.d_res,
+        v_max=max(float(v_limit[a]), v_floor + 0.1), d_dot_max=d_dot,
+        cells=(i0, i1, j0, j1, k0, k1), seeds=(a, b))
+
+
+def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray,
+                   v_limit: np.ndarray, v0: float,
+                   cfg: CorridorConfig = CorridorConfig()) -> CorridorResult:
     """Cubes along ``seeds`` (K+1, 2) = (s, d) at t_k = k * grid.t_res.
 
     ``seed_speed`` (K+1,) [m/s] the seed's s-dot (lateral-speed scheduling), ``v_limit`` (K+1,)
@@ -234,31 +280,19 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
     A blocked seed pair fails the corridor (``failure`` set) unless it lies beyond
     ``cfg.min_horizon``, where the corridor is truncated instead.
     """
-    n_layers, n_s, n_d = grid.occ.shape
+    n_layers = grid.occ.shape[0]
     n_seeds = min(len(seeds), n_layers + 1)
     si = grid.s_cell(seeds[:n_seeds, 0])
     di = grid.d_cell(seeds[:n_seeds, 1]).copy()
     repaired = 0
     dt = grid.t_res
-    s0 = float(seeds[0, 0])
     v_top = max(float(np.max(v_limit)), v0)
     boxes: list[list[int]] = []
     spans: list[tuple[int, int]] = []
-    failure, truncated = None, False
+    failure, failed_seed, truncated = None, None, False
     i = 0
     while i < n_seeds - 1:
-        # +t first: the longest span (<= max_t_cells layers) whose seed bounding box is free
-        m_best, box, what = 0, None, "is blocked"
-        b = [int(si[i]), int(si[i]), int(di[i]), int(di[i])]
-        for m in range(1, min(cfg.max_t_cells, n_seeds - 1 - i) + 1):
-            b = [min(b[0], int(si[i + m])), max(b[1], int(si[i + m])),
-                 min(b[2], int(di[i + m])), max(b[3], int(di[i + m]))]
-            if b[0] < 0 or b[1] >= n_s or b[2] < 0 or b[3] >= n_d:
-                what = "leaves the grid"
-                break
-            if not grid.box_free(i, i + m, *b):
-                break
-            m_best, box = m, list(b)
+        m_best, box, what = _time_span(grid, si, di, i, n_seeds, cfg.max_t_cells)
         if m_best == 0 and what == "is blocked" and repaired < n_seeds \
                 and _repair_seed(grid, si, di, i, cfg, boxes[-1] if boxes else None):
             repaired += 1
@@ -268,17 +302,10 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
                 truncated = True
                 break
             failure = f"seeds {i}-{i + 1} (t={i * dt:.1f}-{(i + 1) * dt:.1f} s) {what}"
+            failed_seed = i
             break
         j = i + m_best
-        lo, _ = _reach(v0, i * dt, v_top, cfg.a_max, cfg.a_min)
-        _, up = _reach(v0, j * dt, v_top, cfg.a_max, cfg.a_min)
-        cap_lo = int(grid.s_cell(s0 + lo - cfg.cap_margin))
-        cap_hi = int(grid.s_cell(s0 + up + cfg.cap_margin))
-        caps = (max(0, min(cap_lo, box[0])), min(n_s - 1, max(cap_hi, box[1])), 0, n_d - 1)
-        lateral = abs(float(seeds[j, 1] - seeds[i, 1])) > cfg.lateral_motion
-        box = inflate_rect(grid.slab_sat(i, j), box, caps, cfg.step_s, cfg.step_d,
-                           int(round(cfg.lateral_room / grid.d_res)) if lateral else 0)
-        boxes.append(box + [i, j])
+        boxes.append(_inflate_span(grid, seeds, box, i, j, v0, v_top, cfg) + [i, j])
         spans.append((i, j))
         i = j
     if len(boxes) > 1 and (spans[-1][1] - spans[-1][0]) * dt < cfg.min_last_piece - 1e-9 and \
@@ -287,18 +314,10 @@ def build_corridor(grid: SdtGrid, seeds: np.ndarray, seed_speed: np.ndarray, v_l
         spans.pop()
         truncated = True
     if failure is not None or not boxes:
-        return CorridorResult([], failure or "no seeds inside the grid", truncated)
+        return CorridorResult([], failure or "no seeds inside the grid", truncated,
+                              failed_seed=failed_seed)
     _relax(grid, boxes, int(round(cfg.relax_margin_s / grid.s_res)),
            int(round(cfg.relax_margin_d / grid.d_res)))
-    cubes = []
-    for (i0, i1, j0, j1, k0, k1), (a, b) in zip(boxes, spans):
-        v_seed = float(np.min(seed_speed[a:b + 1]))
-        d_dot = min(cfg.d_dot_max, max(cfg.d_dot_min, cfg.d_dot_ratio * v_seed))
-        v_floor = v0 + cfg.a_min * k0 * dt  # what the start speed can brake down to
-        cubes.append(Cube(
-            t_lo=k0 * dt, t_hi=k1 * dt,
-            s_lo=grid.s_origin + i0 * grid.s_res, s_hi=grid.s_origin + (i1 + 1) * grid.s_res,
-            d_lo=grid.d_origin + j0 * grid.d_res, d_hi=grid.d_origin + (j1 + 1) * grid.d_res,
-            v_max=max(float(v_limit[a]), v_floor + 0.1), d_dot_max=d_dot,
-            cells=(i0, i1, j0, j1, k0, k1), seeds=(a, b)))
+    cubes = [_cube(grid, c, span, seed_speed, v_limit, v0, cfg)
+             for c, span in zip(boxes, spans, strict=True)]
     return CorridorResult(cubes, None, truncated, repaired)

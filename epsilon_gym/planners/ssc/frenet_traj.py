@@ -1,16 +1,13 @@
 """Frenet time profiles -> world-frame trajectory samples (through ``traffic/frenet.py``).
 
-With kappa(s) the reference lane's curvature (left-positive) and q = 1 - kappa d, the ego's
-velocity in the lane's local frame is (s' q, d') (time derivatives), so
-  speed v = |(s' q, d')|, heading offset dpsi = atan2(d', s' q) (= atan2(dd/ds, 1 - kappa d)),
-  world heading = lane heading - dpsi (y-down world, left-positive Frenet),
-  accel = (A A' + d' d'') / v with A = s' q, A' = s'' q - s' (kappa_s s' d + kappa d'),
-  curvature (left-positive) = (kappa s' + (A d'' - d' A') / v^2) / v.
-Near standstill the heading offset is held at its last well-defined value and the curvature is
-zero. Fails (returns None) where q <= q_min (the point is past the lane's centre of curvature).
+Exact kinematics with q = 1 - kappa d (kappa the reference lane's left-positive curvature); near
+standstill the heading offset holds its last well-defined value. The formulas:
+docs/design/ssc.md.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,8 +19,22 @@ Q_MIN = 1e-2
 KAPPA_MAX = 1.0  # [1/m] clip of the reported path curvature
 
 
-def frenet_to_world(lane: Lane, s, sd, sdd, d, dd, ddd, dpsi0: float = 0.0) -> dict | None:
-    """World samples (x, y, heading, speed, accel, curvature) of Frenet profiles on ``lane``:
+@dataclass(frozen=True)
+class WorldSamples:
+    """World-frame samples (M,): x, y [m], heading [rad], speed [m/s], accel [m/s^2],
+    curvature [1/m] (left-positive)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    curvature: np.ndarray
+
+
+def frenet_to_world(lane: Lane, s, sd, sdd, d, dd, ddd,
+                    dpsi0: float = 0.0) -> WorldSamples | None:
+    """World samples of Frenet profiles on ``lane`` (None where q <= ``Q_MIN``):
     s [m], sd [m/s], sdd [m/s^2], d [m], dd [m/s], ddd [m/s^2] (arrays (M,)). ``dpsi0`` [rad]
     is the heading offset used while the first samples are at standstill."""
     s, sd, sdd, d, dd, ddd = (np.asarray(a, float) for a in (s, sd, sdd, d, dd, ddd))
@@ -45,5 +56,5 @@ def frenet_to_world(lane: Lane, s, sd, sdd, d, dd, ddd, dpsi0: float = 0.0) -> d
     accel = np.where(moving, (a_t * a_t_dot + dd * ddd) / v_safe, sdd)
     rate = kappa * sd + (a_t * ddd - dd * a_t_dot) / v_safe**2
     curvature = np.where(moving, np.clip(rate / v_safe, -KAPPA_MAX, KAPPA_MAX), 0.0)
-    return {"x": x, "y": y, "heading": heading_to_world(lane, s, dpsi), "speed": v,
-            "accel": accel, "curvature": curvature}
+    return WorldSamples(x=x, y=y, heading=heading_to_world(lane, s, dpsi), speed=v,
+                        accel=accel, curvature=curvature)

@@ -1,21 +1,9 @@
 """SSC's quadratic program: piecewise degree-5 Bézier s(t) and d(t), one piece per cube, on OSQP.
 
-Variables: per piece n and axis (s, d) the 6 *scaled* control points x (real control point
-c_j = T_n x_j), laid out as ``x[n, axis, j]`` -> index 12 n + 6 axis + j.
-Cost: w_jerk * int jerk^2 dt (Hessian Q/T^3 per piece) + w_prox * sum_i |p(t_i) - seed_i|^2.
-Equalities: start state (p, p', p'') on both axes and C2 continuity at every joint.
-Inequalities (convex hull / hodograph, so they hold for the whole curve): the 6 position
-control points inside the cube (shrunk by ``shrink``), the 5 velocity and 4 acceleration
-control points inside the per-piece dynamic bounds, and |d-dot_j| <= ratio * s-dot_j on each
-pair of velocity control points, which bounds the heading offset from the lane everywhere
-(atan(ratio)) and forbids sliding sideways at standstill.
-Positions are local: s measured from the ego's start s (the planner subtracts it). OSQP solves
-for the deviation from a C2 nominal through the seed (``nominal_control_points``), with the
-constraint rows scaled to unit norm; acceptance checks the physical violation per row type.
-
-OSQP handling: the sparsity pattern depends only on the piece count, so one solver per count is
-kept and re-used through ``update`` (no new setup), warm-started from the caller's guess (the
-previous cycle's trajectory refitted to the new pieces) and its own last dual.
+Variables: per piece n and axis (s, d) the 6 scaled control points x (c_j = T_n x_j), index
+12 n + 6 axis + j; s local (from the ego's start s). Cost: jerk plus seed proximity;
+equalities: start state and C2 joints; inequalities on the control points (cube, dynamic and
+heading bounds). One OSQP solver per piece count is reused. Details: docs/design/ssc.md.
 """
 
 from __future__ import annotations
@@ -71,7 +59,7 @@ class QpConfig:
     row_scaling: bool = True
 
 
-@dataclass
+@dataclass(frozen=True)
 class Pieces:
     """Per-piece data (N,): start time t_lo [s] and duration T [s], position bounds (local s,
     d) [m], s-dot upper bound and |d-dot| bound [m/s], and the bound on |d-dot| / s-dot
@@ -92,7 +80,7 @@ class Pieces:
         return len(self.T)
 
 
-@dataclass
+@dataclass(frozen=True)
 class QpResult:
     """``x`` (N, 2, 6) scaled control points (local s, d), OSQP's status string and value,
     iterations, timings [ms] and the largest constraint violation [SI units]."""
@@ -109,67 +97,90 @@ class QpResult:
     reused: bool = False
 
 
-# entries: (row, piece, axis, ctrl, coefficient, power of T)
-def _pattern_entries(n: int) -> tuple[np.ndarray, ...]:
-    rows, pcs, axs, cps, coef, pw, rf = [], [], [], [], [], [], []
+class _Entries:
+    """Constraint-matrix entries (row, piece, axis, ctrl, coefficient, power of T, whether the
+    coefficient is multiplied by the piece's heading ratio), in insertion order."""
 
-    def add(r, p, a, j, c, e, ratio=0):
-        rows.append(r)
-        pcs.append(p)
-        axs.append(a)
-        cps.append(j)
-        coef.append(c)
-        pw.append(e)
-        rf.append(ratio)
+    def __init__(self) -> None:
+        self.cols: tuple[list, ...] = ([], [], [], [], [], [], [])
 
-    r = 0
-    for a in range(2):  # start state: p = T x0, p' = 5 (x1 - x0), p'' = 20 (x2 - 2 x1 + x0) / T
-        add(r, 0, a, 0, 1.0, 1)
-        add(r + 1, 0, a, 0, -5.0, 0)
-        add(r + 1, 0, a, 1, 5.0, 0)
+    def add(self, r: int, p: int, a: int, j: int, c: float, e: int, ratio: int = 0) -> None:
+        for col, v in zip(self.cols, (r, p, a, j, c, e, ratio), strict=True):
+            col.append(v)
+
+
+def _start_rows(en: _Entries, r: int) -> int:
+    """p = T x0, p' = 5 (x1 - x0), p'' = 20 (x2 - 2 x1 + x0) / T on both axes of piece 0."""
+    for a in range(2):
+        en.add(r, 0, a, 0, 1.0, 1)
+        en.add(r + 1, 0, a, 0, -5.0, 0)
+        en.add(r + 1, 0, a, 1, 5.0, 0)
         for j, c in enumerate((20.0, -40.0, 20.0)):
-            add(r + 2, 0, a, j, c, -1)
+            en.add(r + 2, 0, a, j, c, -1)
         r += 3
-    for p in range(n - 1):  # C2 continuity
+    return r
+
+
+def _continuity_rows(en: _Entries, r: int, n: int) -> int:
+    """C2 continuity at the n - 1 joints."""
+    for p in range(n - 1):
         for a in range(2):
-            add(r, p, a, 5, 1.0, 1)
-            add(r, p + 1, a, 0, -1.0, 1)
-            add(r + 1, p, a, 4, -5.0, 0)
-            add(r + 1, p, a, 5, 5.0, 0)
-            add(r + 1, p + 1, a, 0, 5.0, 0)
-            add(r + 1, p + 1, a, 1, -5.0, 0)
-            for j, c in zip((3, 4, 5), (20.0, -40.0, 20.0)):
-                add(r + 2, p, a, j, c, -1)
-            for j, c in zip((0, 1, 2), (-20.0, 40.0, -20.0)):
-                add(r + 2, p + 1, a, j, c, -1)
+            en.add(r, p, a, 5, 1.0, 1)
+            en.add(r, p + 1, a, 0, -1.0, 1)
+            en.add(r + 1, p, a, 4, -5.0, 0)
+            en.add(r + 1, p, a, 5, 5.0, 0)
+            en.add(r + 1, p + 1, a, 0, 5.0, 0)
+            en.add(r + 1, p + 1, a, 1, -5.0, 0)
+            for j, c in zip((3, 4, 5), (20.0, -40.0, 20.0), strict=True):
+                en.add(r + 2, p, a, j, c, -1)
+            for j, c in zip((0, 1, 2), (-20.0, 40.0, -20.0), strict=True):
+                en.add(r + 2, p + 1, a, j, c, -1)
             r += 3
-    n_eq = r
+    return r
+
+
+def _box_rows(en: _Entries, r: int, n: int) -> int:
+    """Position, velocity and acceleration control points of every piece and axis."""
     for p in range(n):
         for a in range(2):
             for j in range(NC):  # position control points
-                add(r, p, a, j, 1.0, 1)
+                en.add(r, p, a, j, 1.0, 1)
                 r += 1
             for j in range(DEG):  # velocity control points
-                add(r, p, a, j, -5.0, 0)
-                add(r, p, a, j + 1, 5.0, 0)
+                en.add(r, p, a, j, -5.0, 0)
+                en.add(r, p, a, j + 1, 5.0, 0)
                 r += 1
             for j in range(DEG - 1):  # acceleration control points
                 for dj, c in enumerate((20.0, -40.0, 20.0)):
-                    add(r, p, a, j + dj, c, -1)
+                    en.add(r, p, a, j + dj, c, -1)
                 r += 1
-    for p in range(n):  # heading: +-d-dot_j - ratio * s-dot_j <= 0 on the velocity control points
+    return r
+
+
+def _heading_rows(en: _Entries, r: int, n: int) -> int:
+    """+-d-dot_j - ratio * s-dot_j <= 0 on the velocity control points."""
+    for p in range(n):
         for sign in (1.0, -1.0):
             for j in range(DEG):
-                add(r, p, 1, j, -5.0 * sign, 0)
-                add(r, p, 1, j + 1, 5.0 * sign, 0)
-                add(r, p, 0, j, 5.0, 0, 1)
-                add(r, p, 0, j + 1, -5.0, 0, 1)
+                en.add(r, p, 1, j, -5.0 * sign, 0)
+                en.add(r, p, 1, j + 1, 5.0 * sign, 0)
+                en.add(r, p, 0, j, 5.0, 0, 1)
+                en.add(r, p, 0, j + 1, -5.0, 0, 1)
                 r += 1
-    arr = [np.asarray(v) for v in (rows, pcs, axs, cps, coef, pw, rf)]
+    return r
+
+
+def _pattern_entries(n: int) -> tuple[np.ndarray, ...]:
+    """The entries of the constraint matrix for n pieces as arrays (row, piece, axis, ctrl,
+    coefficient, power of T, ratio flag), then the equality row count and the row count."""
+    en = _Entries()
+    n_eq = _continuity_rows(en, _start_rows(en, 0), n)
+    r = _heading_rows(en, _box_rows(en, n_eq, n), n)
+    arr = [np.asarray(v) for v in en.cols]
     return (*arr, n_eq, r)
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Pattern:
     """Cached sparsity of one piece count: A and triu(P) in CSC order."""
 
@@ -213,7 +224,8 @@ def _make_pattern(n: int) -> _Pattern:
     pcol = pp * NV + pa * NC + b_
     p_order, p_idx, p_ptr = _csc_order(prow, pcol, n * NV)
     return _Pattern(n=n, a_rows=rows[order], a_piece=pcs[order], a_cols=cols[order],
-                    a_coef=coef[order], a_pow=pw[order], a_ratio=rf[order].astype(bool), a_indices=a_idx, a_indptr=a_ptr,
+                    a_coef=coef[order], a_pow=pw[order], a_ratio=rf[order].astype(bool),
+                    a_indices=a_idx, a_indptr=a_ptr,
                     n_eq=n_eq, n_rows=n_rows, p_piece=pp[p_order], p_axis=pa[p_order],
                     p_a=a_[p_order], p_b=b_[p_order], p_indices=p_idx, p_indptr=p_ptr)
 
@@ -270,6 +282,22 @@ def _row_kinds(n: int) -> np.ndarray:
                           np.full(2 * DEG * n, 2)])
     out.setflags(write=False)
     return out
+
+
+@dataclass(frozen=True)
+class QpProblem:
+    """OSQP data of one solve in the deviation variables: P (triu) and A as CSC data in the
+    cached ``pattern``, q, the bounds ``lower`` and ``upper`` (OSQP's l, u), the nominal
+    control points ``x_nom`` (N, 2, 6) and the row scale (rows scaled to unit norm)."""
+
+    pattern: _Pattern
+    P: np.ndarray
+    q: np.ndarray
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    x_nom: np.ndarray
+    row_scale: np.ndarray
 
 
 class BezierQp:
@@ -330,10 +358,9 @@ class BezierQp:
         return p_data, q, a_data, lo, hi, H
 
     def problem(self, pcs: Pieces, start: np.ndarray, ref_t: np.ndarray, ref_s: np.ndarray,
-                ref_d: np.ndarray, ref_w: np.ndarray) -> dict:
+                ref_d: np.ndarray, ref_w: np.ndarray) -> QpProblem:
         """The OSQP data in the deviation variables delta = x - x_nom (see
-        ``nominal_control_points``), rows scaled to unit norm: P and A as CSC data in the
-        cached pattern, q, l, u, x_nom, the row scale and the pattern."""
+        ``nominal_control_points``), rows scaled to unit norm."""
         cfg, n = self.cfg, pcs.n
         pat = _make_pattern(n)
         p_data, q, a_data, lo, hi, H = self._vectors(pat, pcs, start, ref_t, ref_s, ref_d, ref_w)
@@ -344,8 +371,8 @@ class BezierQp:
         lo, hi = lo - ax, hi - ax
         row = np.sqrt(np.bincount(pat.a_rows, weights=a_data * a_data, minlength=pat.n_rows))
         r = 1.0 / row if cfg.row_scaling else np.ones(pat.n_rows)
-        return {"pattern": pat, "P": p_data, "q": q, "A": a_data * r[pat.a_rows], "l": lo * r,
-                "u": hi * r, "x_nom": x_nom, "row_scale": r}
+        return QpProblem(pattern=pat, P=p_data, q=q, A=a_data * r[pat.a_rows],
+                         lower=lo * r, upper=hi * r, x_nom=x_nom, row_scale=r)
 
     def solve(self, pcs: Pieces, start: np.ndarray, ref_t: np.ndarray, ref_s: np.ndarray,
               ref_d: np.ndarray, ref_w: np.ndarray | None = None,
@@ -359,19 +386,21 @@ class BezierQp:
             ref_w = np.ones(len(ref_t))
         t0 = time.perf_counter()
         pr = self.problem(pcs, np.asarray(start, float), np.asarray(ref_t, float),
-                          np.asarray(ref_s, float), np.asarray(ref_d, float), np.asarray(ref_w, float))
-        pat, x_nom = pr["pattern"], pr["x_nom"]
+                          np.asarray(ref_s, float), np.asarray(ref_d, float),
+                          np.asarray(ref_w, float))
+        pat, x_nom = pr.pattern, pr.x_nom
         solver = self._solvers.get(n)
         reused = solver is not None
         try:
             if not reused:
-                P = sp.csc_matrix((pr["P"], pat.p_indices, pat.p_indptr), shape=(n * NV, n * NV))
-                A = sp.csc_matrix((pr["A"], pat.a_indices, pat.a_indptr), shape=(pat.n_rows, n * NV))
+                P = sp.csc_matrix((pr.P, pat.p_indices, pat.p_indptr), shape=(n * NV, n * NV))
+                A = sp.csc_matrix((pr.A, pat.a_indices, pat.a_indptr),
+                                  shape=(pat.n_rows, n * NV))
                 solver = osqp.OSQP(algebra="builtin")
-                solver.setup(P, pr["q"], A, pr["l"], pr["u"], **self.osqp_settings())
+                solver.setup(P, pr.q, A, pr.lower, pr.upper, **self.osqp_settings())
                 self._solvers[n] = solver
             else:
-                solver.update(q=pr["q"], l=pr["l"], u=pr["u"], Px=pr["P"], Ax=pr["A"])
+                solver.update(q=pr.q, l=pr.lower, u=pr.upper, Px=pr.P, Ax=pr.A)
             if warm_x is not None and np.all(np.isfinite(warm_x)):
                 solver.warm_start(x=(np.asarray(warm_x, float) - x_nom).reshape(-1))
             t1 = time.perf_counter()
@@ -379,8 +408,8 @@ class BezierQp:
             t2 = time.perf_counter()
         except (ValueError, RuntimeError, OSQPException) as exc:  # invalid data, bad setup
             self._solvers.pop(n, None)
-            return QpResult(ok=False, x=None, status=f"osqp error: {exc}", status_val=-1, iterations=0,
-                            setup_ms=1e3 * (time.perf_counter() - t0), solve_ms=0.0,
+            return QpResult(ok=False, x=None, status=f"osqp error: {exc}", status_val=-1,
+                            iterations=0, setup_ms=1e3 * (time.perf_counter() - t0), solve_ms=0.0,
                             max_violation=float("inf"))
         within, viol = self._check(pr, n, res.x)
         iterations = int(res.info.iter)
@@ -404,34 +433,37 @@ class BezierQp:
                         iterations=iterations, setup_ms=1e3 * (t1 - t0), solve_ms=1e3 * (t2 - t1),
                         max_violation=viol, obj=float(info.obj_val), reused=reused)
 
-    def _check(self, pr: dict, n: int, delta: np.ndarray | None) -> tuple[bool, float]:
+    def _check(self, pr: QpProblem, n: int, delta: np.ndarray | None) -> tuple[bool, float]:
         """Whether the point meets the physical tolerances per row type, and its largest
         violation [SI units]."""
         cfg = self.cfg
         if delta is None or not np.all(np.isfinite(delta)):
             return False, float("inf")
-        pat = pr["pattern"]
-        ax = np.bincount(pat.a_rows, weights=pr["A"] * delta[pat.a_cols], minlength=pat.n_rows)
-        r = pr["row_scale"]
-        v = np.maximum(np.maximum((pr["l"] - ax) / r, (ax - pr["u"]) / r), 0.0)  # SI units
+        pat = pr.pattern
+        ax = np.bincount(pat.a_rows, weights=pr.A * delta[pat.a_cols], minlength=pat.n_rows)
+        r = pr.row_scale
+        v = np.maximum(np.maximum((pr.lower - ax) / r, (ax - pr.upper) / r), 0.0)  # SI units
         kind = _row_kinds(n)
-        within = bool(v[kind == 0].max() <= cfg.accept_equality and v[kind == 1].max() <= cfg.accept_position
+        within = bool(v[kind == 0].max() <= cfg.accept_equality
+                      and v[kind == 1].max() <= cfg.accept_position
                       and v[kind == 2].max() <= cfg.accept_dynamic)
         return within, float(v.max())
 
     def osqp_settings(self) -> dict:
         """Keyword settings passed to ``OSQP.setup``."""
         c = self.cfg
-        return dict(verbose=False, warm_starting=True, polishing=c.polish, rho=c.rho, sigma=c.sigma,
+        return dict(verbose=False, warm_starting=True, polishing=c.polish, rho=c.rho,
+                    sigma=c.sigma,
                     alpha=c.alpha, eps_abs=c.eps_abs, eps_rel=c.eps_rel, max_iter=c.max_iter,
                     scaling=c.scaling, adaptive_rho_interval=c.adaptive_rho_interval,
                     check_termination=c.check_termination, check_dualgap=c.check_dualgap,
                     polish_refine_iter=3)
 
 
-def evaluate(x: np.ndarray, t_lo: np.ndarray, T: np.ndarray, t: np.ndarray, k_max: int = 3) -> np.ndarray:
-    """Derivatives 0..k_max of the scaled pieces x (N, 2, 6) at times t (M,) [s]: (k_max+1, 2, M).
-    Times outside [t_lo[0], t_lo[-1] + T[-1]] are clamped."""
+def evaluate(x: np.ndarray, t_lo: np.ndarray, T: np.ndarray, t: np.ndarray,
+             k_max: int = 3) -> np.ndarray:
+    """Derivatives 0..k_max of the scaled pieces x (N, 2, 6) at times t (M,) [s]:
+    (k_max+1, 2, M). Times outside [t_lo[0], t_lo[-1] + T[-1]] are clamped."""
     from .bezier import derivative_matrix
 
     n = len(T)
