@@ -75,6 +75,7 @@ def test_episode_digest_unchanged(case):
 
 
 if __name__ == "__main__":
-    out = {name: episode_digest(agent, env_id, seed, cfg) for name, agent, env_id, seed, cfg in CASES}
+    out = {name: episode_digest(agent, env_id, seed, cfg)
+           for name, agent, env_id, seed, cfg in CASES}
     DIGESTS.write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))

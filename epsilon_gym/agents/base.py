@@ -18,10 +18,10 @@ import gymnasium as gym
 class Agent(Protocol):
     """A driving policy. ``reset`` is called after each ``env.reset``; ``act`` returns an action
     in ``env.action_space``. Agents may read ``env.unwrapped.perceive()`` (experts) or only the
-    observation (learners). Optional attributes: ``last_info`` (dict of per-decision
-    diagnostics, e.g. a planner's ``Decision``), ``env_config`` (env config the agent needs,
-    e.g. ``{"action": {"type": "continuous"}}``, merged under the user's config by the runners,
-    see ``with_agent_config``) and ``render_overlay(frame, env) -> frame``."""
+    observation (learners). Optional attributes: ``last_info`` (per-decision diagnostics, a
+    typed record such as ``PlannerStep`` or ``EpsilonInfo``), ``env_config`` (env config the
+    agent needs, e.g. ``{"action": {"type": "continuous"}}``, merged under the user's config by
+    the runners, see ``with_agent_config``) and ``render_overlay(frame, env) -> frame``."""
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None: ...
 
@@ -66,9 +66,9 @@ def with_agent_config(agent: Agent, config: dict | None) -> dict:
 
 def planned_this_step(agent: Agent) -> bool:
     """Whether the agent's last ``act`` ran its planner (agents that track a stored plan
-    between replans, like ``eudm+ssc``, say ``last_info.replanned = False``, or
-    ``last_info["replanned"]`` in a dict); the decision latency statistics use only these
-    calls."""
+    between replans, like ``eudm+ssc``, say ``last_info.replanned = False``; a plugin's
+    ``last_info`` may also be a dict with a "replanned" key); the decision latency statistics
+    use only these calls."""
     info = getattr(agent, "last_info", None)
     if isinstance(info, dict):
         return bool(info.get("replanned", True))

@@ -1,20 +1,31 @@
 """Planner experts as agents: ``eudm``, ``eudm-nocfb``, ``eudm-oracle`` and ``mpdm``.
 
 Each replans every env step from ``env.unwrapped.perceive()`` and returns the decision's
-first semantic action (``Discrete(9)`` index); ``last_info`` holds the ``Decision`` and its
-timings. They need the env's ``semantic`` action type. The planner is built once and
-``reset`` at every episode.
+first semantic action (``Discrete(9)`` index); ``last_info`` is a ``PlannerStep`` (the
+``Decision`` and the wall time of the call). They need the env's ``semantic`` action type.
+The planner is built once and ``reset`` at every episode.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import gymnasium as gym
 
 from ..planners.behaviour import BehaviourPlanner
 from ..planners.decision import Decision
 from .scripted import require_semantic
+
+
+@dataclass(frozen=True)
+class PlannerStep:
+    """One ``act`` of a planner agent: the ``decision`` taken and ``decision_ms``, the wall time
+    [ms] of the call (perception included). Planner agents plan at every step."""
+
+    decision: Decision
+    decision_ms: float
+    replanned: bool = True
 
 
 class _PlannerAgent:
@@ -24,7 +35,7 @@ class _PlannerAgent:
         self.planner_kwargs = planner_kwargs
         self.planner = None
         self.env = None
-        self.last_info: dict = {}
+        self.last_info: PlannerStep | None = None
 
     def _make_planner(self) -> BehaviourPlanner:
         raise NotImplementedError
@@ -35,7 +46,7 @@ class _PlannerAgent:
         if self.planner is None:
             self.planner = self._make_planner()
         self.planner.reset(seed)
-        self.last_info = {}
+        self.last_info = None
 
     def _plan(self, scene) -> Decision:
         return self.planner.plan(scene)
@@ -45,9 +56,7 @@ class _PlannerAgent:
             raise RuntimeError(f"agent {self.name!r}: call reset(env, seed) before act()")
         t0 = time.perf_counter()
         decision = self._plan(self.env.perceive())
-        self.last_info = {"decision": decision, "timing_ms": dict(decision.timing_ms),
-                          "decision_ms": 1e3 * (time.perf_counter() - t0),
-                          "rollouts": decision.rollouts, "scenarios": len(decision.scenarios)}
+        self.last_info = PlannerStep(decision, 1e3 * (time.perf_counter() - t0))
         return int(decision.action)
 
 

@@ -32,7 +32,8 @@ def resolve_model_path(path: str | Path) -> Path:
 
 
 def load_model(path: str | Path, algo: str | None = None):
-    """(model, algo name) for an SB3 ``.zip`` (algo from the sidecar, the argument, or by trying)."""
+    """(model, algo name) for an SB3 ``.zip`` (algo from the sidecar, the argument, or by
+    trying each)."""
     p = resolve_model_path(path)
     if not p.is_file():
         raise FileNotFoundError(f"SB3 model {str(path)!r} does not exist")
@@ -49,7 +50,8 @@ def load_model(path: str | Path, algo: str | None = None):
             return _algo_class(name).load(p, device="cpu"), name
         except Exception as exc:  # wrong algorithm for this zip: try the next one
             errors.append(f"{name}: {type(exc).__name__}: {exc}")
-    raise ValueError(f"could not load {p} as an SB3 {'/'.join(candidates)} model ({'; '.join(errors)})")
+    raise ValueError(f"could not load {p} as an SB3 {'/'.join(candidates)} model "
+                     f"({'; '.join(errors)})")
 
 
 def read_sidecar(model_path: str | Path) -> dict:
@@ -76,7 +78,6 @@ class Sb3Agent:
         self.model, self.algo = load_model(path, algo)
         self.meta = read_sidecar(Path(path))
         self.deterministic = deterministic
-        self.last_info: dict = {}
 
     def check_spaces(self, env: gym.Env) -> None:
         """``ValueError`` if the env's observation or action space differs from the model's."""
@@ -85,7 +86,8 @@ class Sb3Agent:
             problems.append(f"observation space {self.model.observation_space} vs the env's "
                             f"{env.observation_space}")
         if self.model.action_space != env.action_space:
-            problems.append(f"action space {self.model.action_space} vs the env's {env.action_space}")
+            problems.append(f"action space {self.model.action_space} vs the env's "
+                            f"{env.action_space}")
         if problems:
             trained = self.meta.get("env_config")
             hint = (f"; the model was trained with env config {json.dumps(trained)} "

@@ -18,9 +18,9 @@ def test_agent_runs_a_few_steps(name):
     while not done:
         action = agent.act(obs, info)
         assert env.action_space.contains(action)
-        d = agent.last_info["decision"]
+        d = agent.last_info.decision
         assert isinstance(d, Decision) and d.action == action
-        assert agent.last_info["decision_ms"] > 0
+        assert agent.last_info.decision_ms > 0
         obs, _, term, trunc, info = env.step(action)
         done = term or trunc
         steps += 1
@@ -45,7 +45,7 @@ def test_oracle_sees_true_cut_in_intentions():
     for _ in range(60):
         truth = u.oracle_state()["intentions"]
         obs, _, term, trunc, info = env.step(agent.act(obs, info))
-        d = agent.last_info["decision"]
+        d = agent.last_info.decision
         assert len(d.scenarios) == 1
         for vid, lat in d.scenarios[0].intentions.items():
             assert lat == names[int(truth[vid])]
