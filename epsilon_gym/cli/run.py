@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="epsilon_gym/Highway-v0",
                         help=f"env id, one of {list(epsilon_gym.ENV_IDS)}")
     parser.add_argument("--agent", default="eudm",
-                        help="agent name (see `available agents` in the README)")
+                        help="agent name (`epsilon-gym evaluate --list` lists them)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--duration", type=float, default=15.0,
                         help="episode length [s] (default 15)")

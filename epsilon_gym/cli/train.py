@@ -10,7 +10,6 @@ Examples::
     epsilon-gym train ppo --out runs/bc_ppo --init-from runs/bc/model.zip
     epsilon-gym train sac --out runs/sac                          # continuous actions
     epsilon-gym train ppo --out runs/ppo_c --env-config '{"action": {"type": "continuous"}}'
-    epsilon-gym evaluate --agent sb3:runs/bc/model.zip --suite dev
 """
 
 from __future__ import annotations
