@@ -257,7 +257,7 @@ def evaluate(agents: Sequence[str], scenarios: Sequence[tuple[str, Sequence[int]
     from . import stats
     from .backends import make_backend
     from .report import write_reports
-    from .validate import check_agents, check_envs
+    from .validate import check_agents, check_envs, check_score_info
 
     if not agents:
         raise ValueError("no agent given (--agent NAME)")
@@ -265,6 +265,7 @@ def evaluate(agents: Sequence[str], scenarios: Sequence[tuple[str, Sequence[int]
         raise ValueError("no scenario given (--env ID --seeds SPEC, or --suite NAME)")
     import_plugins(imports)
     check_envs([env_id for env_id, _, _ in scenarios])
+    check_score_info(scenarios)
     check_agents(list(dict.fromkeys(agents)))
     be = make_backend(backend, workers)
     store = prepare_out_dir(out_dir, resume)

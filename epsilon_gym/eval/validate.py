@@ -1,8 +1,14 @@
-"""Up-front checks of agent names and env ids, with errors that list what exists."""
+"""Up-front checks of agent names, env ids and env infos, with errors that list what exists
+or what is missing."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+
+# The info keys ``metrics.episode_metrics`` reads to compute the driving score (a subset of
+# envs/info_keys.INFO_KEYS); an env whose info lacks one would be scored from defaults.
+SCORE_INFO_KEYS = ("time", "speed", "speed_limit", "collision", "offroad", "progress",
+                   "acceleration", "lateral_acceleration", "max_abs_jerk", "min_ttc")
 
 
 def check_agents(names: Sequence[str]) -> None:
@@ -46,3 +52,30 @@ def check_envs(env_ids: Sequence[str]) -> None:
             listed = available_envs() or sorted(gym.registry)
             raise ValueError(f"unknown env id {env_id!r} ({exc}); available: "
                              f"{', '.join(listed)}") from None
+
+
+def missing_score_keys(info: dict) -> list[str]:
+    """The ``SCORE_INFO_KEYS`` that ``info`` lacks, in that order."""
+    return [k for k in SCORE_INFO_KEYS if k not in info]
+
+
+def check_score_info(scenarios: Sequence[tuple[str, Sequence[int], dict]]) -> None:
+    """Reset one env per env id (its first scenario's config and first seed); ``ValueError``
+    naming the missing keys if its info cannot give a driving score."""
+    from ..agents.episode import make_env
+
+    checked: set[str] = set()
+    for env_id, seeds, config in scenarios:
+        if env_id in checked:
+            continue
+        checked.add(env_id)
+        env = make_env(env_id, config)
+        try:
+            _, info = env.reset(seed=int(seeds[0]) if len(seeds) else None)
+        finally:
+            env.close()
+        missing = missing_score_keys(info)
+        if missing:
+            raise ValueError(f"env {env_id!r} cannot be scored: its info lacks the key(s) "
+                             f"{', '.join(missing)} that the driving score needs (an env to "
+                             "evaluate returns envs/info_keys.INFO_KEYS in its info)")

@@ -33,6 +33,7 @@ RECORDED_INFO_KEYS = (
     "lane_change", "acceleration", "jerk", "max_abs_jerk", "lateral_acceleration", "min_ttc",
     "time_headway", "progress", "step_progress",
 )
+REF_EPISODES = 10  # episodes (the run's first seeds) behind the dataset's reference scores
 
 
 @dataclass
@@ -56,6 +57,7 @@ class CollectSpec:
             raise ValueError(f"--seed must be >= 0, got {self.seed}")
         if not self.dataset_id:
             self.dataset_id = default_dataset_id(self.env_id, self.agent)
+        require_minari()
         from minari.dataset.minari_dataset import parse_dataset_id
 
         parse_dataset_id(self.dataset_id)  # ValueError on a malformed id
@@ -120,12 +122,22 @@ def _metadata(spec: CollectSpec) -> dict:
     return {
         "algorithm_name": spec.agent,
         "author": {"epsilon-gym"},
-        "code_permalink": ("https://github.com/epsilon-gym/epsilon-gym "
-                           "(epsilon_gym/train/collect.py)"),
         "description": (f"{spec.agent} rolled out on {spec.env_id}; episode i reset with seed "
                         f"{spec.seed} + i; env config {json.dumps(spec.env_config)}; infos: "
                         f"{', '.join(RECORDED_INFO_KEYS)} and reward_<term>."),
     }
+
+
+def require_minari() -> None:
+    """``ModuleNotFoundError`` saying how to get Minari (Python >= 3.11) if it is missing."""
+    import importlib.util
+    import sys
+
+    if importlib.util.find_spec("minari") is None:
+        raise ModuleNotFoundError(
+            "datasets (collect, bc, dagger) need Minari, which needs Python >= 3.11 (this is "
+            f"{sys.version_info.major}.{sys.version_info.minor}): pip install "
+            "'minari[create,hdf5]>=0.5.4'", name="minari")
 
 
 def _chunk_dir(work: Path, index: int) -> Path:
@@ -344,25 +356,59 @@ def _finished_as(final: Path, spec: CollectSpec) -> bool:
         return False
 
 
+def reference_returns(spec: CollectSpec, expert_returns: list[float]) -> tuple[float, float]:
+    """(ref_min_score, ref_max_score): the mean return of the ``random`` agent and of the
+    expert (``expert_returns``: its recorded episodes, in order) on the first
+    ``min(episodes, REF_EPISODES)`` seeds of ``spec``, on the recorded env config."""
+    import numpy as np
+
+    from ..agents import make_agent
+
+    n = min(spec.episodes, REF_EPISODES)
+    env = make_env(spec.env_id, spec.env_config)
+    try:
+        random = make_agent("random")
+        low = [run_episode(env, random, seed).episode_return for seed in spec.seeds(0, n)]
+    finally:
+        env.close()
+    return float(np.mean(low)), float(np.mean(expert_returns[:n]))
+
+
 def _combine(spec: CollectSpec, out: Path, work: Path, indices: list[int]) -> Path:
+    """Build ``out/<dataset_id>`` from the chunks: a new dataset with the user's metadata
+    (reference scores, eval env, requirements) into which the chunks' episodes are copied."""
     import minari
     from minari.dataset.minari_dataset import MinariDataset, parse_dataset_id
     from minari.namespace import create_namespace, list_local_namespaces
 
+    from .. import __version__
+
     parts = [MinariDataset(_chunk_dir(work, k) / "data") for k in indices]
+    seeds, returns = [], []
+    for part in parts:
+        seeds += [m.get("seed") for m in part.storage.get_episode_metadata(
+            range(part.total_episodes))]
+        returns += [float(ep.rewards.sum()) for ep in part.iterate_episodes()]
+    ref_min, ref_max = reference_returns(spec, returns)
+    env_spec = parts[0].spec.env_spec
     tmp_root = work / f".combine-{os.getpid()}"
     shutil.rmtree(tmp_root, ignore_errors=True)
     (tmp_root / spec.dataset_id).parent.mkdir(parents=True)
     with datasets_root(tmp_root), warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        combined = minari.combine_datasets(parts, spec.dataset_id)
-        meta = _metadata(spec)
-        meta["epsilon_gym_collect"] = json.dumps({**spec.identity(), "episodes": spec.episodes})
-        combined.storage.update_metadata(meta)
-        # combine_datasets drops the per-episode reset seeds (minari 0.5.4): copy them back
-        seeds = [m.get("seed") for part in parts
-                 for m in part.storage.get_episode_metadata(range(part.total_episodes))]
-        combined.storage.update_episode_metadata([{"seed": int(s)} for s in seeds],
+        final_ds = minari.create_dataset_from_buffers(
+            spec.dataset_id, [], env=env_spec, eval_env=env_spec,
+            observation_space=parts[0].observation_space, action_space=parts[0].action_space,
+            ref_min_score=ref_min, ref_max_score=ref_max,
+            num_episodes_average_score=min(spec.episodes, REF_EPISODES),
+            requirements=[f"epsilon-gym=={__version__}"],
+            data_format=parts[0].storage.FORMAT, **_metadata(spec))
+        for part in parts:
+            final_ds.storage.update_from_storage(part.storage)
+        final_ds.storage.update_metadata({"epsilon_gym_collect": json.dumps(
+            {**spec.identity(), "episodes": spec.episodes})})
+        # update_from_storage drops the per-episode reset seeds (minari 0.5.4): copy them back
+        final_ds.storage.update_episode_metadata([{"seed": int(s)} for s in seeds],
                                                  range(len(seeds)))
     final = out / spec.dataset_id
     final.parent.mkdir(parents=True, exist_ok=True)

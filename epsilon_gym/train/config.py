@@ -1,12 +1,14 @@
-"""Hyperparameters from ``train/hyperparams/<algo>.yml`` (rl-zoo3 style) plus user overrides.
+"""Hyperparameters from ``train/hyperparams/<algo>.yml`` plus user overrides.
 
-Order: the file's ``default`` section, the env id's section, ``--hyperparams`` YAML, then
-command-line flags; ``env_config``, ``policy_kwargs`` and ``bc`` merge key by key. Unknown keys
-raise ``ValueError`` listing the allowed ones.
-"""
+Order: the file's ``default`` section, the env id's section (ppo/dqn/sac: then the ``project``
+section's, which rl-zoo3 never reads), ``--hyperparams`` YAML, then command-line flags;
+``env_config``, ``policy_kwargs`` and ``bc`` merge key by key. rl-zoo3's ``env_kwargs.config``
+and ``"dict(...)"`` policy kwargs are read as ``env_config`` and a mapping. Unknown keys raise
+``ValueError`` listing the allowed ones."""
 
 from __future__ import annotations
 
+import ast
 import copy
 import inspect
 from importlib import resources
@@ -16,9 +18,13 @@ from typing import Any
 import yaml
 
 ALGOS = ("bc", "dagger", "ppo", "dqn", "sac")
-RL_WRAPPER_KEYS = {"n_timesteps", "n_envs", "vec_env", "checkpoint_freq", "keep_checkpoints",
-                   "env_config", "freeze_policy_steps"}
+ZOO_ALGOS = ("ppo", "dqn", "sac")  # files in rl-zoo3's format (plus the ``project`` section)
+PROJECT_SECTION = "project"
+PROJECT_KEYS = {"vec_env", "checkpoint_freq", "keep_checkpoints", "freeze_policy_steps"}
+RL_WRAPPER_KEYS = {"n_timesteps", "n_envs", "env_config"} | PROJECT_KEYS
 MERGED_KEYS = {"env_config", "policy_kwargs", "bc"}
+# activation_fn names in the YAML -> torch.nn class names (rl-zoo3 writes ``nn.<class>``)
+ACTIVATIONS = {"relu": "ReLU", "tanh": "Tanh", "elu": "ELU", "leaky_relu": "LeakyReLU"}
 
 
 def _read_yaml(path_or_text, what: str) -> dict:
@@ -59,7 +65,69 @@ def allowed_keys(algo: str) -> set[str]:
     from .rl import algo_class
 
     params = set(inspect.signature(algo_class(algo).__init__).parameters) - {"self", "env"}
-    return params | RL_WRAPPER_KEYS
+    return params | RL_WRAPPER_KEYS | {"env_kwargs"}
+
+
+def _literal(node: ast.expr, text: str) -> Any:
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" \
+            and not node.args and all(kw.arg for kw in node.keywords):
+        return {kw.arg: _literal(kw.value, text) for kw in node.keywords}
+    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+            and node.value.id == "nn":
+        names = {cls: name for name, cls in ACTIVATIONS.items()}
+        if node.attr not in names:
+            raise ValueError(f"policy_kwargs {text!r}: nn.{node.attr} is not one of "
+                             f"{', '.join('nn.' + c for c in names)}")
+        return names[node.attr]
+    try:
+        return ast.literal_eval(node)
+    except ValueError:
+        raise ValueError(f"policy_kwargs {text!r}: only literals, dict(...) and nn.<activation> "
+                         f"are allowed, got {ast.unparse(node)!r}") from None
+
+
+def parse_policy_kwargs(text: str) -> dict:
+    """rl-zoo3's ``"dict(net_arch=[64], activation_fn=nn.Tanh)"`` as a mapping
+    (``{"net_arch": [64], "activation_fn": "tanh"}``); nothing is evaluated."""
+    try:
+        node = ast.parse(text.strip(), mode="eval").body
+    except SyntaxError as exc:
+        raise ValueError(f"policy_kwargs {text!r} is not a dict(...) expression: {exc}") from None
+    value = _literal(node, text)
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs {text!r} must be a mapping or a dict(...) expression")
+    return value
+
+
+def _from_zoo(layer: dict, what: str) -> dict:
+    """``layer`` with rl-zoo3's ``env_kwargs: {config: ...}`` as ``env_config`` and a
+    ``"dict(...)"`` ``policy_kwargs`` as a mapping."""
+    out = dict(layer)
+    if "env_kwargs" in out:
+        kwargs = out.pop("env_kwargs") or {}
+        if not isinstance(kwargs, dict) or set(kwargs) - {"config"}:
+            raise ValueError(f"{what}: env_kwargs may only hold 'config' (the env config), "
+                             f"got {kwargs!r}")
+        if "env_config" in out:
+            raise ValueError(f"{what}: give env_config or env_kwargs.config, not both")
+        out["env_config"] = dict(kwargs.get("config") or {})
+    if isinstance(out.get("policy_kwargs"), str):
+        out["policy_kwargs"] = parse_policy_kwargs(out["policy_kwargs"])
+    return out
+
+
+def _file_config(algo: str, env_id: str) -> dict:
+    sections = algo_file(algo)
+    cfg = merge(sections.get("default", {}), sections.get(env_id) or {})
+    if algo not in ZOO_ALGOS:
+        return cfg
+    project = sections.get(PROJECT_SECTION) or {}
+    extra = merge(project.get("default") or {}, project.get(env_id) or {})
+    bad = sorted(set(extra) - PROJECT_KEYS)
+    if bad:
+        raise ValueError(f"hyperparams/{algo}.yml: unknown project key(s) {bad}; "
+                         f"allowed: {sorted(PROJECT_KEYS)}")
+    return merge(_from_zoo(cfg, f"hyperparams/{algo}.yml"), extra)
 
 
 def load_user_config(path: str | None) -> dict:
@@ -75,30 +143,30 @@ def load_user_config(path: str | None) -> dict:
 def resolve(algo: str, env_id: str, user: dict | None = None,
             overrides: dict | None = None) -> dict:
     """The resolved hyperparameters of ``algo`` on ``env_id`` (see the module docstring)."""
-    sections = algo_file(algo)
-    cfg = merge(sections.get("default", {}), sections.get(env_id) or {})
+    cfg = _file_config(algo, env_id)
     for layer in (user or {}), (overrides or {}):
         bad = sorted(set(layer) - allowed_keys(algo))
         if bad:
             raise ValueError(f"unknown {algo} config key(s) {bad}; "
                              f"allowed: {sorted(allowed_keys(algo))}")
-        cfg = merge(cfg, layer)
+        cfg = merge(cfg, _from_zoo(layer, f"{algo} config") if algo in ZOO_ALGOS else layer)
     if algo == "dagger":
         cfg["bc"] = resolve("bc", env_id, user=cfg.get("bc") or {})
     return cfg
 
 
 def policy_kwargs(raw: dict | None) -> dict[str, Any]:
-    """YAML policy kwargs -> SB3 kwargs (``activation_fn`` names -> torch classes)."""
+    """YAML policy kwargs (a mapping or rl-zoo3's ``"dict(...)"``) -> SB3 kwargs
+    (``activation_fn`` names -> torch classes)."""
     import torch.nn as nn
 
-    kwargs = dict(raw or {})
+    kwargs = parse_policy_kwargs(raw) if isinstance(raw, str) else dict(raw or {})
     act = kwargs.get("activation_fn")
     if isinstance(act, str):
-        table = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-        if act.lower() not in table:
-            raise ValueError(f"policy_kwargs.activation_fn {act!r}: choose from {sorted(table)}")
-        kwargs["activation_fn"] = table[act.lower()]
+        if act.lower() not in ACTIVATIONS:
+            raise ValueError(f"policy_kwargs.activation_fn {act!r}: "
+                             f"choose from {sorted(ACTIVATIONS)}")
+        kwargs["activation_fn"] = getattr(nn, ACTIVATIONS[act.lower()])
     return kwargs
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .collect import WORK_DIR
+from .collect import WORK_DIR, require_minari
 
 
 @dataclass
@@ -64,6 +64,7 @@ def find_dataset_dir(path: str | Path, dataset_id: str | None = None) -> Path:
 
 def load_dataset(path: str | Path, dataset_id: str | None = None):
     """``minari.MinariDataset`` for ``path`` (see ``find_dataset_dir``)."""
+    require_minari()
     from minari.dataset.minari_dataset import MinariDataset
 
     return MinariDataset(find_dataset_dir(path, dataset_id))

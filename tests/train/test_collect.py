@@ -59,6 +59,38 @@ def test_dataset_loads_back_with_minari(tiny_root, monkeypatch):
     assert list(minari.list_local_datasets()) == [DATASET_ID]  # work dirs are hidden
 
 
+def test_dataset_metadata_is_complete_and_its_own(tiny_root, monkeypatch):
+    from epsilon_gym.agents.episode import make_env, run_episode
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tiny_root))
+    ds = minari.load_dataset(DATASET_ID)
+    meta = ds.storage.metadata
+    # reference scores: the random agent's and the expert's mean return on the same seeds
+    env = make_env(ENV, TINY)
+    low = np.mean([run_episode(env, make_agent("random"), s).episode_return for s in range(3)])
+    high = np.mean([ep.rewards.sum() for ep in ds.iterate_episodes()])
+    assert meta["ref_min_score"] == pytest.approx(low)
+    assert meta["ref_max_score"] == pytest.approx(high)
+    assert low != pytest.approx(high)
+    np.testing.assert_allclose(minari.get_normalized_score(ds, np.array([low, high])), [0, 1])
+    rebuilt = ds.recover_environment(eval_env=True)
+    assert rebuilt.spec.id == ENV and rebuilt.unwrapped.config["duration"] == 3
+    assert meta["requirements"] == [f"epsilon-gym=={epsilon_gym.__version__}"]
+    assert meta["dataset_id"] == DATASET_ID
+    assert "combined_datasets" not in meta and "code_permalink" not in meta
+    assert "chunk-v0" not in json.dumps({k: str(v) for k, v in meta.items()})  # chunk ids
+
+
+def test_missing_minari_names_python_3_11(monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "minari" else real(name, *a))
+    with pytest.raises(ModuleNotFoundError, match=r"Python >= 3\.11"):
+        CollectSpec(agent="idm", env_id=ENV, episodes=1)
+
+
 def test_dataset_finders(tiny_root):
     data_dir = find_dataset_dir(tiny_root)
     assert data_dir == tiny_root / DATASET_ID / "data"

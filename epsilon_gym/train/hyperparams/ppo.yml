@@ -1,18 +1,20 @@
-# PPO hyperparameters, rl-zoo3 style: a `default` section, then per-env-id sections that
-# override it. Keys: n_timesteps, n_envs, vec_env (subproc|dummy), checkpoint_freq (env steps),
-# env_config (gym.make config), freeze_policy_steps (BC hand-off: train only the value head
-# for the first N steps), keep_checkpoints (how many of the newest to keep; 0 = all); every
-# other key goes to stable_baselines3.PPO(...).
-# learning_rate may be "lin_<value>" (linear decay to 0). policy_kwargs.activation_fn: relu|tanh.
-default:
+# PPO hyperparameters in rl-zoo3's format: one complete section per env id (YAML merge keys
+# reuse `default`), each rl-zoo3 loads unchanged:
+#   python -m rl_zoo3.train --algo ppo --env epsilon_gym/Highway-v0 --gym-packages epsilon_gym \
+#     --conf-file epsilon_gym/train/hyperparams/ppo.yml
+# Keys: policy, n_timesteps, n_envs, env_kwargs.config (the env config, `env_config` in
+# `epsilon-gym train`), policy_kwargs (rl-zoo3's "dict(...)" string: literals and nn.<activation>
+# only); every other key goes to stable_baselines3.PPO(...). learning_rate / clip_range may be
+# "lin_<value>" (linear decay to 0).
+# `project` is read by `epsilon-gym train` only (rl-zoo3 reads the env-id sections and `default`):
+# vec_env (subproc|dummy), checkpoint_freq (env steps), keep_checkpoints (newest kept; 0 = all),
+# freeze_policy_steps (BC hand-off: train only the value head for the first N steps); its own
+# `default` and env-id sections.
+default: &default
   policy: MlpPolicy
   n_timesteps: 100000
   n_envs: 2
-  vec_env: subproc
-  checkpoint_freq: 10000
-  keep_checkpoints: 3
-  env_config: {}
-  freeze_policy_steps: 0
+  env_kwargs: {config: {}}
   learning_rate: 3.0e-4
   n_steps: 256
   batch_size: 64
@@ -23,19 +25,28 @@ default:
   ent_coef: 0.01
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: [256, 256]
-    activation_fn: tanh
+  policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.Tanh)"
 
 epsilon_gym/Highway-v0:
+  <<: *default
   n_timesteps: 150000
 
 epsilon_gym/CutIn-v0:
+  <<: *default
   n_timesteps: 150000
 
 epsilon_gym/Merge-v0:
+  <<: *default
   n_timesteps: 150000
   gamma: 0.95
 
 epsilon_gym/StopAndGo-v0:
+  <<: *default
   n_timesteps: 150000
+
+project:
+  default:
+    vec_env: subproc
+    checkpoint_freq: 10000
+    keep_checkpoints: 3
+    freeze_policy_steps: 0
