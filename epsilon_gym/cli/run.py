@@ -30,32 +30,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(env_id: str, agent_name: str, seed: int, duration: float, config: dict,
         out: str | None) -> dict:
-    """Run one episode; return its summary (and write the video to ``out`` if given)."""
-    from ..eval.video import capture_frame, write_video
+    """Run one episode; return its summary (and write the video to ``out`` if given: one frame
+    per policy step, played in real time, with what the planner decided drawn on it)."""
+    from ..eval.video import EpisodeRecorder, write_video
 
     if env_id not in epsilon_gym.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; available: {', '.join(epsilon_gym.ENV_IDS)}")
     agent = make_agent(agent_name)
     cfg = with_agent_config(agent, {"duration": duration, **config})
     env = make_env(env_id, cfg, render_mode="rgb_array" if out else None)
-    frames: list[np.ndarray] = []
+    recorder = EpisodeRecorder(env, agent, agent_name) if out else None
     speeds: list[float] = []
     lane_changes = 0
-
-    def on_reset(obs, info: dict) -> None:
-        frames.append(capture_frame(env, agent))
 
     def on_step(step: Step) -> None:
         nonlocal lane_changes
         speeds.append(step.info["speed"])
         lane_changes += int(step.info["lane_change"])
-        if out:
-            frames.append(capture_frame(env, agent))
+        if recorder is not None:
+            recorder.on_step(step)
 
     try:
-        ep = run_episode(env, agent, seed, on_reset=on_reset if out else None, on_step=on_step)
-        if out:
-            write_video(out, frames, fps=int(env.unwrapped.config["policy_frequency"]) * 2)
+        ep = run_episode(env, agent, seed, on_reset=recorder.on_reset if recorder else None,
+                         on_step=on_step)
+        if recorder is not None:
+            write_video(out, recorder.frames(),
+                        fps=float(env.unwrapped.config["policy_frequency"]))
     finally:
         env.close()
     info = ep.info

@@ -1,30 +1,46 @@
 """The interactive highway env: highway-env's ``AbstractEnv`` stepped by ``traffic/`` arrays.
 
 highway-env provides config handling, the road network and rendering; the traffic is the array
-world of ``epsilon_gym.traffic``, mirrored into highway-env ``Vehicle`` objects only to render.
+world of ``epsilon_gym.traffic``; ``env.road`` / ``env.vehicle`` are highway-env objects that read
+those arrays on access (envs/mirrors.py).
 Reward terms, termination and design notes: docs/design/envs.md.
 """
 
 from __future__ import annotations
 
+import atexit
+import copy
+import os
+import shutil
+import tempfile
+
 import numpy as np
 from gymnasium.error import ResetNeeded
 from highway_env.envs.common.abstract import AbstractEnv
-from highway_env.vehicle.graphics import VehicleGraphics
-from highway_env.vehicle.kinematics import Vehicle
 
 from ..traffic import sim
+from ..traffic.ego_control import action_index
 from ..traffic.neighbours import lane_frame
 from ..traffic.road import RoadGeometry
 from ..traffic.scene import EgoState, Scene
-from ..traffic.state import KEEP
+from ..traffic.state import KEEP, LEFT, RIGHT
 from .actions import make_action_type
 from .config import default_config, validate
 from .info_keys import INFO_KEYS
-from .observation import KinematicsObservation
+from .mirrors import TrafficRoad
+from .observations import make_observation_type
 from .safety import ego_at_fault, leader_gap, time_to_collision
 
-STYLE_COLORS = {0: (120, 190, 255), 1: VehicleGraphics.BLUE, 2: (255, 140, 50)}
+
+def ensure_xdg_runtime_dir() -> None:
+    """Give SDL a private runtime directory (a fresh 0700 temporary directory, removed at
+    exit) when ``XDG_RUNTIME_DIR`` is unset, so that a headless render prints no
+    "XDG_RUNTIME_DIR is invalid or not set" error. Must run before pygame initialises."""
+    if os.environ.get("XDG_RUNTIME_DIR"):
+        return
+    path = tempfile.mkdtemp(prefix="epsilon_gym-xdg-")
+    os.environ["XDG_RUNTIME_DIR"] = path
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
 
 
 class EpsilonEnv(AbstractEnv):
@@ -56,8 +72,7 @@ class EpsilonEnv(AbstractEnv):
         while they are unchanged, so a seed given to ``env.action_space.seed`` survives reset
         (highway-env recreates them on every reset)."""
         self.action_type = make_action_type(self, self.config["action"])
-        obs_cfg = {k: v for k, v in self.config["observation"].items() if k != "type"}
-        self.observation_type = KinematicsObservation(self, **obs_cfg)
+        self.observation_type = make_observation_type(self, self.config["observation"])
         action_space = self.action_type.space()
         observation_space = self.observation_type.space()
         if self.action_space != action_space:
@@ -78,7 +93,8 @@ class EpsilonEnv(AbstractEnv):
         """Scenario behaviour run before every simulation tick (cut-ins, braking waves)."""
 
     def _reset(self) -> None:
-        self.geometry, self.road = self._build_road()
+        self.geometry, road = self._build_road()
+        self.road = TrafficRoad(self, road)
         widths = self.geometry.widths
         ys = np.array([ln.points[0, 1] for ln in self.geometry.lanes[: self.main_lanes_count]])
         self.road_width = float(ys.max() - ys.min() + widths[0])
@@ -98,7 +114,7 @@ class EpsilonEnv(AbstractEnv):
         self._step_stats = self._empty_stats()
         self._crashed_at_fault = False
         self._episode_over = False
-        self._make_mirrors()
+        self.vehicle = self.road.mirror(0)
 
     def _empty_stats(self) -> dict:
         return {"jerks": [0.0], "lat_acc": [0.0], "ttc": np.inf, "collision": False,
@@ -162,7 +178,6 @@ class EpsilonEnv(AbstractEnv):
             self.steps += 1
             self._frame = frame
             if k < frames - 1 and self.viewer is not None and self.enable_auto_render:
-                self._sync_mirrors()
                 self._automatic_rendering()
         self.enable_auto_render = False
         stats["lane_change"] = self.ego_lane != lane_before
@@ -287,33 +302,57 @@ class EpsilonEnv(AbstractEnv):
         return {"traffic": self.traffic.copy(), "styles": self.styles.copy(),
                 "intentions": self.intentions.copy()}
 
+    # ---- highway-env API on the arrays -----------------------------------------------------
+    def get_available_actions(self) -> list[int]:
+        """The action indices available now, ascending. ``meta`` (as highway-env defines it):
+        IDLE always, LANE_LEFT / LANE_RIGHT when that neighbour lane exists, FASTER / SLOWER
+        unless the target speed is the highest / lowest of ``target_speeds``. ``semantic``:
+        the lateral LEFT / RIGHT actions (all three longitudinal ones) when that neighbour
+        lane exists, KEEP always. ``NotImplementedError`` for the continuous action space."""
+        name = self.action_type.name
+        lane = self.ego_lane
+        has_left = bool(self.geometry.left_ids[lane] >= 0)
+        has_right = bool(self.geometry.right_ids[lane] >= 0)
+        if name == "semantic":
+            lateral = [KEEP] + [LEFT] * has_left + [RIGHT] * has_right
+            return sorted(action_index(lat, lon) for lat in lateral for lon in range(3))
+        if name == "meta":
+            at = self.action_type
+            speeds = at.target_speeds
+            current = at.target_speed if at.target_speed is not None else self.traffic.speed[0]
+            idx = int(np.argmin(np.abs(speeds - current)))
+            available = [1] + [0] * has_left + [2] * has_right
+            available += [3] * (idx < len(speeds) - 1) + [4] * (idx > 0)
+            return sorted(available)
+        raise NotImplementedError(f"get_available_actions() is defined for the discrete action "
+                                  f"spaces (semantic, meta), not for {name!r}")
+
+    def simplify(self) -> EpsilonEnv:
+        """A copy of the env (``copy.deepcopy``, without viewer) in which the vehicles farther
+        than ``PERCEPTION_DISTANCE`` [m] from the ego are deactivated (``traffic.active``
+        False: neither simulated nor perceived), as highway-env's ``simplify`` removes them
+        from the road (rl-agents' tree search plans on such copies)."""
+        env = copy.deepcopy(self)
+        tr = env.traffic
+        far = np.hypot(tr.x - tr.x[0], tr.y - tr.y[0]) >= self.PERCEPTION_DISTANCE
+        far[0] = False
+        tr.active = np.asarray(tr.active) & ~far
+        env._frame = lane_frame(env.geometry, tr)
+        env._scene_cache = None
+        return env
+
+    def to_finite_mdp(self):
+        """Not available: highway-env's finite MDP is built by predicting ``road.vehicles``
+        with highway-env's own kinematics on its lane/speed grid of an ``MDPVehicle`` ego,
+        which are not this env's dynamics (``epsilon_gym.traffic.sim``)."""
+        raise NotImplementedError(
+            "to_finite_mdp() is not available in epsilon_gym: highway-env's finite MDP needs an "
+            "MDPVehicle ego and highway-env's own vehicle dynamics, while this env's traffic is "
+            "simulated by epsilon_gym.traffic.sim; plan on copy.deepcopy(env) or env.simplify() "
+            "and step the copy instead")
+
     # ---- rendering ------------------------------------------------------------------------
-    def _make_mirrors(self) -> None:
-        tr = self.traffic
-        self.road.vehicles = []
-        for i in range(tr.n):
-            v = Vehicle(self.road, np.array([tr.x[i], tr.y[i]]), float(tr.heading[i]),
-                        float(tr.speed[i]))
-            v.LENGTH, v.WIDTH = float(tr.length[i]), float(tr.width[i])
-            self.road.vehicles.append(v)
-        self.vehicle = self.road.vehicles[0]
-        self._sync_mirrors()
-
-    def _sync_mirrors(self) -> None:
-        tr = self.traffic
-        for i, v in enumerate(self.road.vehicles):
-            v.position = np.array([tr.x[i], tr.y[i]])
-            v.heading = float(tr.heading[i])
-            v.speed = float(tr.speed[i])
-            v.crashed = bool(tr.crashed[i])
-            if v.crashed:
-                v.color = None
-            elif i == 0:
-                v.color = VehicleGraphics.EGO_COLOR
-            else:
-                v.color = STYLE_COLORS.get(int(self.styles[i]), VehicleGraphics.BLUE)
-
     def render(self):
-        if getattr(self, "road", None) is not None and getattr(self, "traffic", None) is not None:
-            self._sync_mirrors()
+        if self.viewer is None:
+            ensure_xdg_runtime_dir()
         return super().render()

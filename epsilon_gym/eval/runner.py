@@ -132,23 +132,21 @@ def _info(info: dict) -> dict:
 class _Recorder:
     """``run_episode`` hooks keeping the infos the metrics need and, if asked, the frames."""
 
-    def __init__(self, env, agent, video: bool):
-        self.env, self.agent, self.video = env, agent, video
+    def __init__(self, env, agent, video: bool, label: str = ""):
+        from .video import EpisodeRecorder
+
         self.infos: list[dict] = []
-        self.frames: list = []
+        self.video = EpisodeRecorder(env, agent, label) if video else None
 
     def on_reset(self, obs, info: dict) -> None:
-        self._keep(info)
+        self.infos.append(_info(info))
+        if self.video is not None:
+            self.video.on_reset(obs, info)
 
     def on_step(self, step: Step) -> None:
-        self._keep(step.info)
-
-    def _keep(self, info: dict) -> None:
-        self.infos.append(_info(info))
-        if self.video:
-            from .video import capture_frame
-
-            self.frames.append(capture_frame(self.env, self.agent))
+        self.infos.append(_info(step.info))
+        if self.video is not None:
+            self.video.on_step(step)
 
 
 def _play(spec: EpisodeSpec) -> tuple[Episode, _Recorder]:
@@ -157,13 +155,13 @@ def _play(spec: EpisodeSpec) -> tuple[Episode, _Recorder]:
     agent = _get_agent(spec.agent)
     env = make_env(spec.env_id, with_agent_config(agent, spec.config),
                    "rgb_array" if recording else None)
-    rec = _Recorder(env, agent, recording)
+    rec = _Recorder(env, agent, recording, spec.agent)
     try:
         ep = run_episode(env, agent, spec.seed, on_reset=rec.on_reset, on_step=rec.on_step)
         if recording:
             from .video import write_video
 
-            write_video(spec.video_path, rec.frames, fps=_fps(env, rec.infos))
+            write_video(spec.video_path, rec.video.frames(), fps=_fps(env, rec.infos))
     finally:
         env.close()
     return ep, rec

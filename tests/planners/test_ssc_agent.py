@@ -52,7 +52,7 @@ def test_act_plans_tracks_and_reports(fake_eudm):
     out = draw_epsilon_info(frame, env, info)
     assert out.shape == frame.shape and out.any() and not frame.any()
     env.render = lambda: frame
-    assert np.array_equal(capture_frame(env, agent), out)
+    assert np.array_equal(capture_frame(env, agent)[:frame.shape[0]], out)  # + caption below
 
 
 def test_infeasible_plan_falls_back(fake_eudm):
