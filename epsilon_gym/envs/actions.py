@@ -1,12 +1,15 @@
 """Action types: ``semantic`` (default, ``Discrete(9)``), ``meta`` (highway-env's 5 meta-actions,
-``Discrete(5)``) and ``continuous`` (``Box(-1, 1, (2,))``: acceleration, steering).
+``Discrete(5)``), ``continuous`` (``Box(-1, 1, (2,))``: acceleration, steering), and highway-env's
+``DiscreteMetaAction``, ``ContinuousAction`` and ``DiscreteAction`` with its options.
 
 Each turns an agent's action into commands on the ego (vehicle 0 of the traffic arrays) and
-rejects actions outside its space with a ``ValueError``. What each action does, and how it
-compares with highway-env's, is in docs/design/envs.md.
+rejects actions outside its space with a ``ValueError``. Options and spaces: docs/envs.md; how
+each compares with highway-env's: docs/design/envs.md.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from gymnasium import spaces
@@ -15,6 +18,8 @@ from ..traffic.bicycle import ACCEL_RANGE, STEER_RANGE
 from ..traffic.ego_control import apply_semantic, split_action
 
 META_ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
+META_LONGITUDINAL = {0: "SLOWER", 1: "IDLE", 2: "FASTER"}  # DiscreteMetaAction, lateral off
+META_LATERAL = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT"}  # DiscreteMetaAction, longitudinal off
 META_TAU = 0.6  # [s] highway-env's TAU_ACC
 META_MAX_ACCEL = 6.0  # [m/s^2] bound of the meta action's speed P-controller
 
@@ -32,19 +37,28 @@ def discrete_index(action, n: int, name: str) -> int:
     return int(action)
 
 
-def continuous_values(action) -> np.ndarray:
-    """The float64 values of a ``Box(-1, 1, (2,))`` action: an array or sequence of 2 finite
-    real numbers in [-1, 1]; anything else (other shapes, types, out-of-range values) raises
-    ``ValueError`` (values are never clipped)."""
+def continuous_values(action, size: int = 2, name: str = "continuous",
+                      clip: bool = False) -> np.ndarray:
+    """The float64 values of a ``Box(-1, 1, (size,))`` action: an array or sequence of ``size``
+    finite real numbers in [-1, 1] (any finite numbers, clipped to [-1, 1], if ``clip``);
+    anything else (other shapes, types, out-of-range values) raises ``ValueError``."""
     try:
         a = np.asarray(action) if isinstance(action, (np.ndarray, list, tuple)) else None
     except ValueError:  # ragged sequences
         a = None
-    if (a is None or a.dtype.kind not in "fiu" or a.shape != (2,) or not np.all(np.isfinite(a))
-            or np.any(np.abs(a) > 1.0)):
-        raise ValueError("continuous action must be 2 finite numbers in [-1, 1] (action space "
-                         f"Box(-1.0, 1.0, (2,), float32)), got {action!r}")
-    return a.astype(float)
+    if (a is None or a.dtype.kind not in "fiu" or a.shape != (size,) or not np.all(np.isfinite(a))
+            or (not clip and np.any(np.abs(a) > 1.0))):
+        within = "finite numbers" if clip else "finite numbers in [-1, 1]"
+        raise ValueError(f"{name} action must be {size} {within} (action space "
+                         f"Box(-1.0, 1.0, ({size},), float32)), got {action!r}")
+    return np.clip(a.astype(float), -1.0, 1.0) if clip else a.astype(float)
+
+
+def highway_speed_index(speed: float, target_speeds: np.ndarray) -> int:
+    """highway-env's ``MDPVehicle.speed_to_index``: the index of ``speed`` [m/s] rounded on the
+    uniform grid of ``target_speeds`` (exact ties round half to even), clamped to the grid."""
+    x = (speed - target_speeds[0]) / (target_speeds[-1] - target_speeds[0])
+    return int(np.clip(np.round(x * (target_speeds.size - 1)), 0, target_speeds.size - 1))
 
 
 class SemanticAction:
@@ -77,29 +91,33 @@ class MetaAction:
         self.env = env
         self.target_speeds = np.asarray(target_speeds, dtype=float)
         self.target_speed = None
+        self.actions = META_ACTIONS
 
     def space(self) -> spaces.Space:
-        return spaces.Discrete(5)
+        return spaces.Discrete(len(self.actions))
 
     def check(self, action) -> int:
-        return discrete_index(action, len(META_ACTIONS), self.name)
+        return discrete_index(action, len(self.actions), self.name)
+
+    def speed_index(self, speed: float) -> int:
+        """The index of the target speed nearest to ``speed`` [m/s] (ties: the lower)."""
+        return int(np.argmin(np.abs(self.target_speeds - speed)))
 
     def act(self, action) -> None:
-        a = self.check(action)
+        label = self.actions[self.check(action)]
         env, tr = self.env, self.env.traffic
-        v = float(tr.speed[0])
-        idx = int(np.argmin(np.abs(self.target_speeds - v)))
+        idx = self.speed_index(float(tr.speed[0]))
         if self.target_speed is None:
             self.target_speed = self.target_speeds[idx]
-        if a == 3:
+        if label == "FASTER":
             self.target_speed = self.target_speeds[min(idx + 1, len(self.target_speeds) - 1)]
-        elif a == 4:
+        elif label == "SLOWER":
             self.target_speed = self.target_speeds[max(idx - 1, 0)]
         lane = env.ego_lane
         g = env.geometry
-        if a == 0 and g.left_ids[lane] >= 0:
+        if label == "LANE_LEFT" and g.left_ids[lane] >= 0:
             tr.target_lane[0] = g.left_ids[lane]
-        elif a == 2 and g.right_ids[lane] >= 0:
+        elif label == "LANE_RIGHT" and g.right_ids[lane] >= 0:
             tr.target_lane[0] = g.right_ids[lane]
         tr.mobil[0] = False
         tr.steer_cmd[0] = np.nan
@@ -109,6 +127,27 @@ class MetaAction:
         target = self.target_speed if self.target_speed is not None else tr.speed[0]
         tr.accel_cmd[0] = np.clip((target - tr.speed[0]) / META_TAU,
                                   -META_MAX_ACCEL, META_MAX_ACCEL)
+
+
+class DiscreteMetaAction(MetaAction):
+    """highway-env's ``DiscreteMetaAction``: ``meta`` with highway-env's options and its speed
+    index (``highway_speed_index``); without ``lateral`` the actions are SLOWER, IDLE, FASTER,
+    without ``longitudinal`` LANE_LEFT, IDLE, LANE_RIGHT (``Discrete(3)``)."""
+
+    name = "DiscreteMetaAction"
+
+    def __init__(self, env, longitudinal: bool = True, lateral: bool = True,
+                 target_speeds=None) -> None:
+        super().__init__(env, **({} if target_speeds is None else
+                                 {"target_speeds": target_speeds}))
+        if not (longitudinal or lateral):
+            raise ValueError("DiscreteMetaAction: longitudinal and lateral are both false; "
+                             "at least one must be true")
+        self.actions = (META_ACTIONS if longitudinal and lateral
+                        else META_LONGITUDINAL if longitudinal else META_LATERAL)
+
+    def speed_index(self, speed: float) -> int:
+        return highway_speed_index(speed, self.target_speeds)
 
 
 class ContinuousAction:
@@ -136,9 +175,85 @@ class ContinuousAction:
         self.env.traffic.target_lane[0] = self.env.ego_lane
 
 
-ACTION_CLASSES = {"semantic": SemanticAction, "meta": MetaAction, "continuous": ContinuousAction}
+class HighwayContinuousAction:
+    """highway-env's ``ContinuousAction``: ``Box(-1, 1, (2,))`` (acceleration, steering), or
+    ``(1,)`` with only one of ``longitudinal`` / ``lateral`` (the other command 0), mapped
+    linearly onto ``acceleration_range`` [m/s^2] and ``steering_range`` [rad] (front wheels);
+    with ``clip`` any finite action is clipped to [-1, 1], else values outside raise."""
+
+    name = "ContinuousAction"
+
+    def __init__(self, env, acceleration_range=None, steering_range=None,
+                 longitudinal: bool = True, lateral: bool = True, clip: bool = True,
+                 dynamical: bool = False, speed_range=None) -> None:
+        if dynamical or speed_range is not None or not (longitudinal or lateral):
+            raise ValueError(f"{self.name}: dynamical must be false, speed_range null and at "
+                             "least one of longitudinal / lateral true")
+        self.env = env
+        self.acceleration_range = tuple(acceleration_range or (-ACCEL_RANGE, ACCEL_RANGE))
+        self.steering_range = tuple(steering_range or (-STEER_RANGE, STEER_RANGE))
+        self.longitudinal, self.lateral, self.clip = bool(longitudinal), bool(lateral), clip
+        self.size = 2 if longitudinal and lateral else 1
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(-1.0, 1.0, shape=(self.size,), dtype=np.float32)
+
+    def check(self, action):
+        return continuous_values(action, self.size, self.name, clip=self.clip)
+
+    def commands(self, a: np.ndarray) -> tuple[float, float]:
+        """Acceleration [m/s^2] and front-wheel angle [rad] of action values ``a``."""
+        lo, hi = self.acceleration_range
+        accel = lo + (a[0] + 1.0) * (hi - lo) / 2.0 if self.longitudinal else 0.0
+        lo, hi = self.steering_range
+        steer = lo + (a[-1] + 1.0) * (hi - lo) / 2.0 if self.lateral else 0.0
+        return float(accel), float(steer)
+
+    def act(self, action) -> None:
+        accel, steer = self.commands(continuous_values(action, self.size, self.name, self.clip))
+        tr = self.env.traffic
+        tr.accel_cmd[0], tr.steer_cmd[0] = accel, steer
+        tr.mobil[0] = False
+
+    def tick(self) -> None:
+        # direct control declares no lane change (as ``continuous``)
+        self.env.traffic.target_lane[0] = self.env.ego_lane
+
+
+class HighwayDiscreteAction(HighwayContinuousAction):
+    """highway-env's ``DiscreteAction``: ``Discrete(actions_per_axis ** size)``, index k the
+    k-th of the grid of ``actions_per_axis`` evenly spaced values in [-1, 1] per axis
+    (itertools.product order, the last axis fastest) of ``ContinuousAction``."""
+
+    name = "DiscreteAction"
+
+    def __init__(self, env, actions_per_axis: int = 3, **options) -> None:
+        super().__init__(env, **options)
+        self.actions_per_axis = int(actions_per_axis)
+        axis = np.linspace(-1.0, 1.0, self.actions_per_axis)
+        self.grid = np.array(list(itertools.product(*[axis] * self.size)))
+
+    def space(self) -> spaces.Space:
+        return spaces.Discrete(len(self.grid))
+
+    def check(self, action) -> int:
+        return discrete_index(action, len(self.grid), self.name)
+
+    def act(self, action) -> None:
+        accel, steer = self.commands(self.grid[self.check(action)])
+        tr = self.env.traffic
+        tr.accel_cmd[0], tr.steer_cmd[0] = accel, steer
+        tr.mobil[0] = False
+
+
+ACTION_CLASSES = {"semantic": SemanticAction, "meta": MetaAction, "continuous": ContinuousAction,
+                  "DiscreteMetaAction": DiscreteMetaAction,
+                  "ContinuousAction": HighwayContinuousAction,
+                  "DiscreteAction": HighwayDiscreteAction}
 
 
 def make_action_type(env, config: dict):
+    """The action type named by ``config["type"]`` with the config's other keys as options
+    (a config already checked by ``envs.config.validate``)."""
     kwargs = {k: v for k, v in config.items() if k != "type"}
     return ACTION_CLASSES[config["type"]](env, **kwargs)

@@ -12,11 +12,13 @@ import math
 import numbers
 from collections.abc import Callable
 
+from ..traffic.bicycle import MAX_STEER
 from ..traffic.drivers import STYLE_NAMES
 
-ACTION_TYPES = ("semantic", "meta", "continuous")
-OBSERVATION_TYPES = ("kinematics",)
 KINEMATIC_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h", "heading")
+# highway-env's Vehicle.to_dict features (the Kinematics and OccupancyGrid observations)
+HIGHWAY_FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "cos_d",
+                    "sin_d", "long_off", "lat_off", "ang_off")
 # perception noise std keys: (unit, largest value)
 NOISE_KEYS = {"position_std": ("m", 50.0), "speed_std": ("m/s", 20.0),
               "heading_std": ("rad", math.pi)}
@@ -42,11 +44,13 @@ def default_config() -> dict:
     """The defaults shared by every scenario (scenarios override some)."""
     return {
         # observation: the ego and its vehicles_count - 1 nearest vehicles; x, vx scaled by
-        # x_range [m] and speed_range [m/s] (see envs/observation.py)
+        # x_range [m] and speed_range [m/s]; other types: envs/observations/, docs/envs.md
         "observation": {"type": "kinematics", "vehicles_count": 7,
                         "features": ["presence", "x", "y", "vx", "vy", "cos_h", "sin_h"],
                         "x_range": 100.0, "speed_range": 40.0},
-        "action": {"type": "semantic"},  # semantic | meta (+ target_speeds [m/s]) | continuous
+        # semantic | meta (+ target_speeds [m/s]) | continuous, or highway-env's
+        # DiscreteMetaAction | ContinuousAction | DiscreteAction (docs/envs.md)
+        "action": {"type": "semantic"},
         "lanes_count": 4,  # main-road lanes
         "vehicles_count": 40,  # other vehicles on the main road (the ego excluded)
         "vehicles_density": 1.0,  # traffic density factor: mean spawn gap (10 + 0.9 v_lim) / it
@@ -229,31 +233,157 @@ def _validate_cross(config: dict, allowed: dict) -> None:
         )
 
 
-def _validate_action(value) -> None:
-    if not isinstance(value, dict) or value.get("type") not in ACTION_TYPES:
-        raise ValueError(f"config['action'] = {value!r} is invalid: "
-                         f"expected {{'type': one of {list(ACTION_TYPES)}}}")
-    allowed = {"semantic": {"type"}, "meta": {"type", "target_speeds"},
-               "continuous": {"type"}}[value["type"]]
-    extra = sorted(map(str, set(value) - allowed))
+def _names(allowed: tuple[str, ...]) -> tuple[Callable, str]:
+    """A non-empty list of names from ``allowed``."""
+    return ((lambda v: isinstance(v, (list, tuple)) and 0 < len(v) <= 64
+             and all(isinstance(f, str) and f in allowed for f in v)),
+            f"a non-empty list from {list(allowed)}")
+
+
+def _choice(*allowed) -> tuple[Callable, str]:
+    return (lambda v: isinstance(v, str) and v in allowed), f"one of {list(allowed)}"
+
+
+def _feature_ranges(allowed: tuple[str, ...]) -> tuple[Callable, str]:
+    """A dict mapping features of ``allowed`` to ``[min, max]`` ranges, min < max."""
+    pair = _pair(-1e6, 1e6, lambda a, b: a < b)
+    return ((lambda v: v is None or (isinstance(v, dict) and all(
+                isinstance(k, str) and k in allowed and pair(r) for k, r in v.items()))),
+            f"null or a dict mapping features of {list(allowed)} to [min, max] with "
+            "-1e6 <= min < max <= 1e6")
+
+
+def _target_speeds() -> tuple[Callable, str]:
+    return ((lambda v: v is None or (isinstance(v, (list, tuple)) and 2 <= len(v) <= 64 and all(
+                _real(s) and 0 <= s <= 40 for s in v) and list(v) == sorted(v))),
+            "an increasing list of 2 to 64 speeds in [0, 40] m/s")
+
+
+def _grid_size() -> tuple[Callable, str]:
+    pair = _pair(-1000, 1000, lambda a, b: a < b)
+    return ((lambda v: isinstance(v, (list, tuple)) and len(v) == 2 and all(map(pair, v))),
+            "[[min_x, max_x], [min_y, max_y]] in m, each min < max within [-1000, 1000]")
+
+
+def _grid_step() -> tuple[Callable, str]:
+    return ((lambda v: isinstance(v, (list, tuple)) and len(v) == 2
+             and all(_real(x) and 0.1 <= x <= 1000 for x in v)),
+            "[step_x, step_y]: two cell sizes in [0.1, 1000] m")
+
+
+def _image_shape() -> tuple[Callable, str]:
+    return ((lambda v: isinstance(v, (list, tuple)) and len(v) == 2
+             and all(_integer(x) and 8 <= x <= 1024 for x in v)),
+            "[width, height]: two integers in 8..1024 (pixels)")
+
+
+def _weights() -> tuple[Callable, str]:
+    return ((lambda v: isinstance(v, (list, tuple)) and len(v) == 3
+             and all(_real(x) and 0 <= x <= 1 for x in v)),
+            "3 RGB weights in [0, 1]")
+
+
+def _optional(check: tuple[Callable, str]) -> tuple[Callable, str]:
+    ok, what = check
+    return (lambda v: v is None or ok(v)), f"null or {what}"
+
+
+_ACCEL_RANGE = _range(-20.0, 20.0, "acceleration (m/s^2)")
+_STEER_RANGE = _range(-MAX_STEER, MAX_STEER, "front-wheel angle (rad, the model's limit)")
+_CONTINUOUS_OPTIONS = {"acceleration_range": _optional(_ACCEL_RANGE),
+                       "steering_range": _optional(_STEER_RANGE), "longitudinal": _bool(),
+                       "lateral": _bool(), "clip": _bool(),
+                       "dynamical": ((lambda v: v is False),
+                                     "false (the ego follows a kinematic bicycle model)"),
+                       "speed_range": ((lambda v: v is None),
+                                       "null (speeds are bounded by the model's 0..40 m/s)")}
+# every action type's options (beyond "type"): name -> (check, what is allowed)
+ACTION_OPTIONS: dict[str, dict[str, tuple[Callable, str]]] = {
+    "semantic": {},
+    "meta": {"target_speeds": _target_speeds()},
+    "continuous": {},
+    "DiscreteMetaAction": {"target_speeds": _optional(_target_speeds()),
+                           "longitudinal": _bool(), "lateral": _bool()},
+    "ContinuousAction": _CONTINUOUS_OPTIONS,
+    "DiscreteAction": {**_CONTINUOUS_OPTIONS, "actions_per_axis": _num(2, 15, integer=True)},
+}
+ACTION_TYPES = tuple(ACTION_OPTIONS)
+MULTI_AGENT_TYPES = ("MultiAgentAction", "MultiAgentObservation")
+
+KINEMATICS_OPTIONS = {"vehicles_count": _num(1, 64, integer=True),
+                      "features": _names(HIGHWAY_FEATURES),
+                      "features_range": _feature_ranges(HIGHWAY_FEATURES), "absolute": _bool(),
+                      "order": _choice("sorted", "shuffled"), "normalize": _bool(),
+                      "clip": _bool(), "see_behind": _bool(), "observe_intentions": _bool(),
+                      "include_obstacles": _bool()}
+# every observation type's options (beyond "type"); ``kinematics`` is checked on its own below
+OBSERVATION_OPTIONS: dict[str, dict[str, tuple[Callable, str]]] = {
+    "kinematics": {},
+    "Kinematics": KINEMATICS_OPTIONS,
+    "OccupancyGrid": {"features": _names((*HIGHWAY_FEATURES, "on_road")),
+                      "grid_size": _optional(_grid_size()),
+                      "grid_step": _optional(_grid_step()),
+                      "features_range": _feature_ranges(HIGHWAY_FEATURES),
+                      "absolute": ((lambda v: v is False),
+                                   "false (cells are relative to the ego)"),
+                      "align_to_vehicle_axes": _bool(), "clip": _bool(), "as_image": _bool()},
+    "TimeToCollision": {"horizon": _num(1, 60, integer=True)},
+    "LidarObservation": {"cells": _num(1, 360, integer=True),
+                         "maximum_range": _num(1, 1000), "normalize": _bool()},
+    "GrayscaleObservation": {"observation_shape": _image_shape(),
+                             "stack_size": _num(1, 16, integer=True), "weights": _weights(),
+                             "scaling": _optional(_num(0, 100, lo_open=True)),
+                             "centering_position": _optional(
+                                 (_pair(0, 1, lambda a, b: True), "[x, y] fractions in [0, 1]"))},
+}
+OBSERVATION_TYPES = tuple(OBSERVATION_OPTIONS)
+REQUIRED_OPTIONS = {"GrayscaleObservation": ("observation_shape", "stack_size", "weights")}
+
+
+def _check_type(value, key: str, types: tuple[str, ...]) -> str:
+    """The ``type`` of ``config[key]``; ``ValueError`` naming the allowed types otherwise."""
+    kind = value.get("type") if isinstance(value, dict) else None
+    if kind in MULTI_AGENT_TYPES:
+        raise ValueError(f"config[{key!r}]['type'] = {kind!r} is not supported: these envs are "
+                         f"single-agent (one ego); allowed types: {list(types)}")
+    if not isinstance(kind, str) or kind not in types:
+        raise ValueError(f"config[{key!r}] = {value!r} is invalid: "
+                         f"expected {{'type': one of {list(types)}, ...}}")
+    return kind
+
+
+def _check_options(value: dict, key: str, options: dict[str, tuple[Callable, str]]) -> None:
+    """Unknown, missing required and bad options of ``config[key]`` raise ``ValueError``."""
+    kind = value["type"]
+    extra = sorted(map(str, set(value) - {"type", *options}))
     if extra:
-        raise ValueError(f"config['action'] has unknown key(s) {extra} for type "
-                         f"{value['type']!r}; allowed: {sorted(allowed)}")
-    speeds = value.get("target_speeds")
-    if speeds is not None and not (isinstance(speeds, (list, tuple)) and 2 <= len(speeds) <= 64
-                                   and all(_real(s) and 0 <= s <= 40 for s in speeds)
-                                   and list(speeds) == sorted(speeds)):
-        raise ValueError(f"config['action']['target_speeds'] = {speeds!r} is invalid: "
-                         "expected an increasing list of 2 to 64 speeds in [0, 40] m/s")
+        raise ValueError(f"config[{key!r}] has unknown key(s) {extra} for type {kind!r}; "
+                         f"allowed: {sorted({'type', *options})}")
+    missing = [k for k in REQUIRED_OPTIONS.get(kind, ()) if k not in value]
+    if missing:
+        raise ValueError(f"config[{key!r}] of type {kind!r} needs the key(s) {missing}")
+    for name, v in value.items():
+        if name != "type" and not options[name][0](v):
+            raise ValueError(f"config[{key!r}][{name!r}] = {v!r} is invalid for type "
+                             f"{kind!r}: expected {options[name][1]}")
+
+
+def _validate_action(value) -> None:
+    kind = _check_type(value, "action", ACTION_TYPES)
+    _check_options(value, "action", ACTION_OPTIONS[kind])
+    if value.get("longitudinal", True) is False and value.get("lateral", True) is False:
+        raise ValueError(f"config['action'] of type {kind!r}: 'longitudinal' and 'lateral' "
+                         "are both false; at least one must be true")
 
 
 OBSERVATION_RANGES = {"x_range": (1.0, 1000.0, "m"), "speed_range": (1.0, 200.0, "m/s")}
 
 
 def _validate_observation(value) -> None:
-    if not isinstance(value, dict) or value.get("type") not in OBSERVATION_TYPES:
-        raise ValueError(f"config['observation'] = {value!r} is invalid: "
-                         f"expected {{'type': one of {list(OBSERVATION_TYPES)}, ...}}")
+    kind = _check_type(value, "observation", OBSERVATION_TYPES)
+    if kind != "kinematics":
+        _check_options(value, "observation", OBSERVATION_OPTIONS[kind])
+        return
     allowed = {"type", "vehicles_count", "features", *OBSERVATION_RANGES}
     extra = sorted(map(str, set(value) - allowed))
     if extra:

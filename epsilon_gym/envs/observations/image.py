@@ -1,0 +1,27 @@
+"""highway-env's ``GrayscaleObservation``: its own renderer draws the highway-env mirrors of the
+traffic (synced first where they are not live views of it) into a (stack_size, width, height)
+uint8 stack of grayscale frames, the oldest first."""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.envs.common.observation import GrayscaleObservation as _HighwayGrayscale
+
+
+class GrayscaleObservation(_HighwayGrayscale):
+    name = "GrayscaleObservation"
+
+    def __init__(self, env, observation_shape, stack_size: int, weights, scaling=None,
+                 centering_position=None) -> None:
+        from ..base import ensure_xdg_runtime_dir  # base imports this module
+
+        ensure_xdg_runtime_dir()  # before the viewer initialises pygame
+        # a shape given as a list (JSON, YAML) is a tuple here
+        super().__init__(env, tuple(observation_shape), int(stack_size), list(weights),
+                         scaling=scaling, centering_position=centering_position)
+
+    def observe(self) -> np.ndarray:
+        sync = getattr(self.env, "_sync_mirrors", None)  # mirrors that are not live views
+        if sync is not None:
+            sync()
+        return super().observe()
