@@ -63,6 +63,7 @@ def quality_episode(task: QualityTask) -> dict:
     env = make_env(task.env_id, with_agent_config(agent, task.env_config))
     speeds, lat_ms, ttc, accel, jerk = [], [], [], [], []
     ssc = {"cycles": 0, "qp_failed": 0, "ssc_failed": 0, "fallback": 0}
+    decisions = {"cycles": 0, "fallback": 0, "budget_flagged": 0}
     lane_changes = 0
 
     def on_step(step: Step) -> None:
@@ -70,6 +71,7 @@ def quality_episode(task: QualityTask) -> dict:
         last = getattr(agent, "last_info", None)
         if step.planned:  # not a tracking-only step of an agent that plans less often
             lat_ms.append(1e3 * step.act_s)
+            _count_decision(decisions, last)
             if isinstance(last, EpsilonInfo):
                 ssc["cycles"] += 1
                 ssc["qp_failed"] += last.ssc_failure == "qp_failed"
@@ -92,7 +94,27 @@ def quality_episode(task: QualityTask) -> dict:
             "crashed": bool(info["crashed"]), "at_fault": bool(events and events[0]["at_fault"]),
             "time": info["time"], "progress_m": info["progress"], "speeds": speeds,
             "lane_changes": lane_changes, "latency_ms": lat_ms, "min_ttc": ttc, "accel": accel,
-            "jerk": jerk, "ssc": ssc, "act_s": ep.act_s}
+            "jerk": jerk, "ssc": ssc, "decisions": decisions, "act_s": ep.act_s}
+
+
+def _count_decision(counts: dict, last) -> None:
+    """Count one planning cycle of a planner agent in ``counts``: ``fallback`` when the cycle
+    was degraded (``EpsilonInfo.fallback`` for eudm+ssc, ``Decision.fallback`` otherwise),
+    ``budget_flagged`` when the behaviour decision was cut short by its time budget."""
+    from ..agents.eudm_agents import PlannerStep
+    from ..planners.epsilon import EpsilonInfo
+    from ..planners.eudm.planner import BUDGET_EMERGENCY, BUDGET_SCENARIOS
+
+    if isinstance(last, EpsilonInfo):
+        decision, fallback = last.decision, last.fallback
+    elif isinstance(last, PlannerStep):
+        decision, fallback = last.decision, last.decision.fallback
+    else:
+        return
+    note = (decision.fallback if decision is not None else None) or ""
+    counts["cycles"] += 1
+    counts["fallback"] += fallback is not None
+    counts["budget_flagged"] += BUDGET_SCENARIOS in note or BUDGET_EMERGENCY in note
 
 
 def _onsets(flags: np.ndarray) -> int:

@@ -1,5 +1,6 @@
 """``epsilon-gym bench TARGET``: the benchmarks and experiments of ``epsilon_gym.bench``
-(``env``, ``planner``, ``ssc``, ``calibration``, ``quality``; docs/design/benchmarks.md).
+(``env``, ``planner``, ``ssc``, ``calibration``, ``quality``, ``stress``;
+docs/design/benchmarks.md).
 
 Examples::
 
@@ -8,6 +9,7 @@ Examples::
     OMP_NUM_THREADS=1 taskset -c 0 epsilon-gym bench ssc --env epsilon_gym/Highway-v0
     epsilon-gym bench calibration --seeds 7000-7029 --noise 0.2,0.01
     epsilon-gym bench quality --envs Highway-v0,CutIn-v0 --agents eudm,idm --episodes 50
+    epsilon-gym bench stress --agents eudm,eudm+ssc --episodes 24 --records stress_records
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ TARGETS = {
     "ssc": "SSC latency on recorded (or synthetic) scenes and decisions",
     "calibration": "CFB belief against CutIn-v0 ground truth",
     "quality": "driving quality of the behaviour planners on seeded episodes",
+    "stress": "planner agents in harsh traffic: exceptions, collisions, fallbacks, budget",
 }
 
 
@@ -78,8 +81,24 @@ def _add_quality(p: argparse.ArgumentParser) -> None:
     add_env_config(p)
 
 
+def _add_stress(p: argparse.ArgumentParser) -> None:
+    from ..bench.stress import DEFAULT_AGENTS, DEFAULT_ENV
+
+    p.add_argument("--agents", default=DEFAULT_AGENTS, help=f"default {DEFAULT_AGENTS}")
+    p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default {DEFAULT_ENV})")
+    p.add_argument("--episodes", type=int, default=24, help="episodes per agent (default 24)")
+    p.add_argument("--duration", type=float, default=20.0, help="episode length [s]")
+    p.add_argument("--seed", type=int, default=1000, help="first seed (default 1000)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--records", metavar="DIR",
+                   help="write each episode's record here (atomically); reuse those found")
+    p.add_argument("--planner-config", default="{}", metavar="JSON",
+                   help="EudmConfig overrides for the planner agents (JSON object or file)")
+    add_env_config(p, "env config overrides over the harsh traffic (JSON object or file)")
+
+
 ADDERS = {"env": _add_env, "planner": _add_planner, "ssc": _add_ssc,
-          "calibration": _add_calibration, "quality": _add_quality}
+          "calibration": _add_calibration, "quality": _add_quality, "stress": _add_stress}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -167,8 +186,25 @@ def _quality(args: argparse.Namespace) -> dict:
     return table
 
 
+def _stress(args: argparse.Namespace) -> dict:
+    import time
+
+    from ..bench.stress import bench_stress, print_stress
+
+    t0 = time.perf_counter()
+    report = bench_stress(_comma_list(args.agents), args.episodes, seed=args.seed,
+                          workers=args.workers, duration=args.duration, env_id=args.env,
+                          env_config=env_config(args) or None,
+                          planner_config=parse_json_config(args.planner_config,
+                                                           "--planner-config") or None,
+                          records=args.records)
+    print_stress(report)
+    print(f"({time.perf_counter() - t0:.0f} s, {args.workers} workers)")
+    return report
+
+
 RUNNERS = {"env": _env, "planner": _planner, "ssc": _ssc, "calibration": _calibration,
-           "quality": _quality}
+           "quality": _quality, "stress": _stress}
 
 
 def main(args: argparse.Namespace) -> int:

@@ -50,7 +50,9 @@ class SscConfig:
     at the QP's ``a_min`` that also moves sideways by each of ``emergency_shifts`` [m] (d,
     left-positive) in turn, with the grid's margins and then with the bare footprint, the
     first that plans winning (brake and swerve around a vehicle stopping ahead; None: no
-    such tries)."""
+    such tries); ``retry_budget_s`` [s]: no further retry starts once ``plan`` has run this
+    long (wall clock; each failed try can run two QPs to their iteration limit), the first
+    failure is returned instead (None: no limit)."""
 
     grid: GridConfig = field(default_factory=GridConfig)
     corridor: CorridorConfig = field(default_factory=CorridorConfig)
@@ -67,6 +69,7 @@ class SscConfig:
     max_horizon: float = 5.0
     warm_start: bool = True
     lane_keeping_retry: bool = True
+    retry_budget_s: float | None = 1.0
 
 
 @dataclass(frozen=True)
@@ -174,13 +177,21 @@ class SscPlanner:
     def plan(self, scene: Scene, decision: Decision) -> SscResult:
         """Plan the ego's trajectory for ``decision`` in ``scene``. What fails is retried as
         lane keeping (a lane change), then as an emergency stop in the ego's lane that may
-        swerve (``_retries``); the result then says so in ``message``."""
+        swerve (``_retries``); the result then says so in ``message``. Past
+        ``retry_budget_s`` the remaining retries are skipped and the first failure returned."""
+        t0 = time.perf_counter()
         res = self._plan_once(scene, decision)
         ego_lane = scene.ego.lane
         if res.ok or res.failure is SscFailure.BAD_INPUT or not 0 <= ego_lane < len(scene.road):
             return res
         timing = res.timing_ms
-        for what, make, corridor, grid_cfg in self._retries(scene, decision):
+        budget = self.config.retry_budget_s
+        retries = self._retries(scene, decision)
+        for k, (what, make, corridor, grid_cfg) in enumerate(retries):
+            if budget is not None and time.perf_counter() - t0 > budget:
+                message = (f"{res.message}; time budget: {len(retries) - k} of "
+                           f"{len(retries)} retries not tried")
+                return dataclasses.replace(res, message=message, timing_ms=timing)
             alt = make()
             if alt is None:
                 continue
