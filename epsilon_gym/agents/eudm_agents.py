@@ -15,7 +15,7 @@ import gymnasium as gym
 
 from ..planners.behaviour import BehaviourPlanner
 from ..planners.decision import Decision
-from .scripted import require_semantic
+from .scripted import require_action_type
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class _PlannerAgent:
         raise NotImplementedError
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        require_semantic(env, self.name)
+        require_action_type(env, self.name, "semantic")
         self.env = env.unwrapped
         if self.planner is None:
             self.planner = self._make_planner()

@@ -15,6 +15,7 @@ from ..planners.control.tracker import TrackerConfig
 from ..planners.epsilon import EpsilonConfig, EpsilonInfo, EpsilonPipeline
 from ..planners.ssc.planner import SscConfig
 from ..traffic.scene import Trajectory
+from .scripted import require_action_type
 
 
 class EudmSscAgent:
@@ -48,11 +49,8 @@ class EudmSscAgent:
     def reset(self, env, seed: int | None = None) -> None:
         from ..planners.eudm import EudmPlanner
 
+        require_action_type(env, "eudm+ssc", "continuous")
         config = env.unwrapped.config
-        action = config.get("action", {})
-        if isinstance(action, dict) and action.get("type", "continuous") != "continuous":
-            raise ValueError(f"eudm+ssc drives the 'continuous' action type, the env has "
-                             f"{action.get('type')!r}: make it with config={self.env_config}")
         self.env = env
         dt = 1.0 / float(config.get("policy_frequency", 2))
         self.pipeline = EpsilonPipeline(EudmPlanner(self.eudm_config), self.config, dt)

@@ -27,12 +27,12 @@ class RandomAgent:
         return self.space.sample()
 
 
-def require_semantic(env: gym.Env, agent: str) -> None:
-    """``ValueError`` unless ``env`` uses the semantic action space."""
-    kind = env.unwrapped.config["action"]["type"]
-    if kind != "semantic":
-        raise ValueError(f"agent {agent!r} acts in the 'semantic' action space; this env uses "
-                         f"{kind!r}. Make the env with config={{'action': {{'type': 'semantic'}}}}")
+def require_action_type(env: gym.Env, agent: str, kind: str) -> None:
+    """``ValueError`` unless ``env`` uses the action type ``kind`` (e.g. "semantic")."""
+    used = env.unwrapped.config["action"]["type"]
+    if used != kind:
+        raise ValueError(f"agent {agent!r} acts in the {kind!r} action space; this env uses "
+                         f"{used!r}. Make the env with config={{'action': {{'type': {kind!r}}}}}")
 
 
 class ConstantSemanticAgent:
@@ -42,7 +42,7 @@ class ConstantSemanticAgent:
         self.action, self.name = int(action), name
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        require_semantic(env, self.name)
+        require_action_type(env, self.name, "semantic")
 
     def act(self, observation, info: dict) -> int:
         return self.action
@@ -61,11 +61,7 @@ class ZeroAgent:
         self.space: gym.Space | None = None
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        kind = env.unwrapped.config["action"]["type"]
-        if kind != "continuous":
-            raise ValueError(f"agent 'zero' acts in the 'continuous' action space; this env uses "
-                             f"{kind!r}. Make the env with config={{'action': {{'type': "
-                             "'continuous'}}}}")
+        require_action_type(env, "zero", "continuous")
         self.space = env.action_space
 
     def act(self, observation, info: dict) -> np.ndarray:
@@ -87,7 +83,7 @@ class IdmAgent:
         self.env = None
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        require_semantic(env, "idm")
+        require_action_type(env, "idm", "semantic")
         self.env = env.unwrapped
 
     def act(self, observation, info: dict) -> int:

@@ -41,18 +41,6 @@ def _make_agent(task: QualityTask):
     return make_agent(task.agent, **kwargs)
 
 
-def _check_planner_config(overrides: dict) -> None:
-    """``ValueError`` naming the keys of ``overrides`` that ``EudmConfig`` does not have."""
-    import dataclasses
-
-    from ..planners.eudm import EudmConfig
-
-    unknown = sorted(set(overrides) - {f.name for f in dataclasses.fields(EudmConfig)})
-    if unknown:
-        raise ValueError(f"unknown planner config key(s) {unknown}; the keys are the fields of "
-                         "EudmConfig (epsilon_gym/planners/eudm/config.py)")
-
-
 def quality_episode(task: QualityTask) -> dict:
     """Run one episode of ``task``; its per-step series and counts (see ``summarize``)."""
     from ..agents.base import with_agent_config
@@ -190,7 +178,9 @@ def bench_quality(envs: list[str], agents: list[str], episodes: int, seed: int =
     if episodes < 1 or workers < 1:
         raise ValueError(f"--episodes and --workers must be >= 1; got {episodes}, {workers}")
     if planner_config:
-        _check_planner_config(planner_config)
+        from ..planners.eudm import EudmConfig
+
+        EudmConfig.from_dict(planner_config)  # ValueError naming an unknown section or key
     env_ids = [e if "/" in e else f"epsilon_gym/{e}" for e in envs]
     tasks = [QualityTask(e, a, s, planner_config, env_config)
              for e in env_ids for a in agents for s in range(seed, seed + episodes)]

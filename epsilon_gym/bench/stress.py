@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .quality import QualityTask, _check_planner_config, quality_episode
+from .quality import QualityTask, quality_episode
 
 DEFAULT_AGENTS = "eudm,eudm+ssc"
 DEFAULT_ENV = "epsilon_gym/Highway-v0"
@@ -138,8 +138,7 @@ def bench_stress(agents: list[str], episodes: int, seed: int = 1000, workers: in
         raise ValueError(f"--episodes and --workers must be >= 1; got {episodes}, {workers}")
     if not duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {duration}")
-    if planner_config:
-        _check_planner_config(planner_config)
+    budget = budget_ms(planner_config)  # ValueError naming an unknown planner config key
     _check_agents(agents)
     config = {**HARSH_ENV_CONFIG, "duration": float(duration), **(env_config or {})}
     env_id = env_id if "/" in env_id else f"epsilon_gym/{env_id}"

@@ -17,7 +17,6 @@ records its wall time in ``ROOT/timings.json``::
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import subprocess
 import sys
@@ -26,6 +25,7 @@ from pathlib import Path
 
 import yaml
 
+from ..atomic import write_json
 from .train_plots import read_timings
 
 ENV = "epsilon_gym/Highway-v0"
@@ -43,7 +43,7 @@ def run(cmd: list[str], root: Path, stage: str) -> None:
     timings = read_timings(root)
     timings.setdefault(stage, 0.0)
     timings[stage] = round(timings[stage] + time.perf_counter() - t, 1)
-    (root / "timings.json").write_text(json.dumps(timings, indent=2))
+    write_json(root / "timings.json", timings, indent=2)
 
 
 def write_cfg(root: Path, name: str, data: dict) -> str:

@@ -125,8 +125,10 @@ def make_all(root: Path, expert: str, main_agents: dict[str, str], docs: Path, t
     if ppo_points(root, "ppo", curves) or ppo_points(root, "bc_ppo", curves):
         _rl_figure(root, curves, refs, docs / f"training_{tag}_rl.png", title)
     results = _table(root, expert, main_agents, main, bc, dagger)
-    (root / "results.json").write_text(json.dumps(results, indent=2))
-    (root / "results.md").write_text(results["table"])
+    from ..atomic import write_json, write_text
+
+    write_json(root / "results.json", results, indent=2)
+    write_text(root / "results.md", results["table"])
     print(results["table"])
     return results
 
@@ -163,12 +165,14 @@ def _fmt(metrics: dict, key: str, digits: int = 2) -> str:
 
 
 def _table(root, expert, main_agents, main, bc, dagger) -> dict:
+    from ..agents.sb3_agent import read_sidecar
+
     timings = read_timings(root)
     extra = {}
     for name, spec in main_agents.items():
         if not spec.startswith("sb3:"):
             continue
-        side = json.loads(Path(spec[4:]).with_suffix(".json").read_text())
+        side = read_sidecar(spec[4:])
         metrics_path = Path(spec[4:]).parent / "metrics.json"
         m = json.loads(metrics_path.read_text()) if metrics_path.exists() else {}
         extra[name] = {"labels": side.get("expert_labels"), "steps": side.get("timesteps"),

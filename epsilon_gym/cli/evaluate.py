@@ -13,7 +13,6 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -22,15 +21,10 @@ from .options import add_env_config, env_config
 DEFAULT_OUT = "eval_results"
 
 
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``evaluate`` options to ``parser``."""
+    from ..eval.backends import available_cores
+
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1]
     parser.add_argument("--agent", action="append", default=[], metavar="NAME",
@@ -40,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", metavar="SPEC", help="seeds: 1000-1049, 3,7,9 or a mix")
     parser.add_argument("--suite", metavar="NAME", help="a named seed suite (all its scenarios)")
     add_env_config(parser)
-    parser.add_argument("--workers", type=int, default=_cores(),
+    parser.add_argument("--workers", type=int, default=available_cores(),
                         help="parallel episodes (default: one per core)")
     parser.add_argument("--backend", default="local", choices=("local", "ray"),
                         help="local processes (default) or Ray tasks (optional extra)")
@@ -62,8 +56,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="only recompute the reports from --out/episodes.jsonl")
     parser.add_argument("--list", action="store_true",
                         help="list the available agents, env ids and suites, then exit")
-
-
 
 
 def scenarios_from_args(args: argparse.Namespace) -> list[tuple[str, list[int], dict]]:

@@ -8,7 +8,7 @@ import numpy as np
 
 import epsilon_gym
 
-from ..agents import available_agents, make_agent
+from ..agents import make_agent
 from ..agents.base import with_agent_config
 from ..agents.episode import Step, make_env, run_episode
 from .options import add_env_config, env_config
@@ -73,9 +73,6 @@ def run(env_id: str, agent_name: str, seed: int, duration: float, config: dict,
 def main(args: argparse.Namespace) -> int:
     """Run ``epsilon-gym run``; 0 on success."""
     config = env_config(args)
-    if args.agent not in available_agents() and not args.agent.startswith("sb3:"):
-        raise ValueError(f"unknown agent {args.agent!r}; "
-                         f"available: {', '.join(available_agents())}")
     summary = run(args.env, args.agent, args.seed, args.duration, config, args.out or None)
     width = max(len(k) for k in summary)
     for k, v in summary.items():

@@ -1,7 +1,6 @@
 """Action types: ``semantic`` (default, ``Discrete(9)``), ``meta`` (highway-env's 5 meta-actions,
 ``Discrete(5)``), ``continuous`` (``Box(-1, 1, (2,))``: acceleration, steering), and highway-env's
 ``DiscreteMetaAction``, ``ContinuousAction`` and ``DiscreteAction`` with its options.
-
 Each turns an agent's action into commands on the ego (vehicle 0 of the traffic arrays) and
 rejects actions outside its space with a ``ValueError``. Options and spaces: docs/envs.md; how
 each compares with highway-env's: docs/design/envs.md.
@@ -209,8 +208,12 @@ class HighwayContinuousAction:
         steer = lo + (a[-1] + 1.0) * (hi - lo) / 2.0 if self.lateral else 0.0
         return float(accel), float(steer)
 
+    def values(self, action) -> np.ndarray:
+        """The action's values in [-1, 1] per axis (after ``check``)."""
+        return self.check(action)
+
     def act(self, action) -> None:
-        accel, steer = self.commands(continuous_values(action, self.size, self.name, self.clip))
+        accel, steer = self.commands(self.values(action))
         tr = self.env.traffic
         tr.accel_cmd[0], tr.steer_cmd[0] = accel, steer
         tr.mobil[0] = False
@@ -239,11 +242,8 @@ class HighwayDiscreteAction(HighwayContinuousAction):
     def check(self, action) -> int:
         return discrete_index(action, len(self.grid), self.name)
 
-    def act(self, action) -> None:
-        accel, steer = self.commands(self.grid[self.check(action)])
-        tr = self.env.traffic
-        tr.accel_cmd[0], tr.steer_cmd[0] = accel, steer
-        tr.mobil[0] = False
+    def values(self, action) -> np.ndarray:
+        return self.grid[self.check(action)]
 
 
 ACTION_CLASSES = {"semantic": SemanticAction, "meta": MetaAction, "continuous": ContinuousAction,

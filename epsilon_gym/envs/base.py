@@ -24,7 +24,7 @@ from ..traffic.neighbours import lane_frame
 from ..traffic.road import RoadGeometry
 from ..traffic.scene import EgoState, Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
-from .actions import make_action_type
+from .actions import MetaAction, SemanticAction, make_action_type
 from .config import default_config, validate
 from .info_keys import INFO_KEYS
 from .mirrors import TrafficRoad
@@ -304,28 +304,29 @@ class EpsilonEnv(AbstractEnv):
 
     # ---- highway-env API on the arrays -----------------------------------------------------
     def get_available_actions(self) -> list[int]:
-        """The action indices available now, ascending. ``meta`` (as highway-env defines it):
-        IDLE always, LANE_LEFT / LANE_RIGHT when that neighbour lane exists, FASTER / SLOWER
-        unless the target speed is the highest / lowest of ``target_speeds``. ``semantic``:
-        the lateral LEFT / RIGHT actions (all three longitudinal ones) when that neighbour
-        lane exists, KEEP always. ``NotImplementedError`` for the continuous action space."""
-        name = self.action_type.name
+        """The action indices available now, ascending. ``meta`` and ``DiscreteMetaAction``
+        (as highway-env defines it): IDLE always, LANE_LEFT / LANE_RIGHT when that neighbour
+        lane exists, FASTER / SLOWER unless the target speed is the highest / lowest of
+        ``target_speeds``. ``semantic``: the lateral LEFT / RIGHT actions (all three
+        longitudinal ones) when that neighbour lane exists, KEEP always.
+        ``NotImplementedError`` for the other action types."""
+        at = self.action_type
         lane = self.ego_lane
         has_left = bool(self.geometry.left_ids[lane] >= 0)
         has_right = bool(self.geometry.right_ids[lane] >= 0)
-        if name == "semantic":
+        if isinstance(at, SemanticAction):
             lateral = [KEEP] + [LEFT] * has_left + [RIGHT] * has_right
             return sorted(action_index(lat, lon) for lat in lateral for lon in range(3))
-        if name == "meta":
-            at = self.action_type
+        if isinstance(at, MetaAction):
             speeds = at.target_speeds
             current = at.target_speed if at.target_speed is not None else self.traffic.speed[0]
-            idx = int(np.argmin(np.abs(speeds - current)))
-            available = [1] + [0] * has_left + [2] * has_right
-            available += [3] * (idx < len(speeds) - 1) + [4] * (idx > 0)
-            return sorted(available)
-        raise NotImplementedError(f"get_available_actions() is defined for the discrete action "
-                                  f"spaces (semantic, meta), not for {name!r}")
+            idx = at.speed_index(float(current))
+            labels = {"IDLE", *["LANE_LEFT"] * has_left, *["LANE_RIGHT"] * has_right,
+                      *["FASTER"] * (idx < len(speeds) - 1), *["SLOWER"] * (idx > 0)}
+            return sorted(i for i, label in at.actions.items() if label in labels)
+        raise NotImplementedError(f"get_available_actions() is defined for the discrete meta "
+                                  f"action spaces (semantic, meta, DiscreteMetaAction), not for "
+                                  f"{at.name!r}")
 
     def simplify(self) -> EpsilonEnv:
         """A copy of the env (``copy.deepcopy``, without viewer) in which the vehicles farther

@@ -316,9 +316,12 @@ KINEMATICS_OPTIONS = {"vehicles_count": _num(1, 64, integer=True),
                       "order": _choice("sorted", "shuffled"), "normalize": _bool(),
                       "clip": _bool(), "see_behind": _bool(), "observe_intentions": _bool(),
                       "include_obstacles": _bool()}
-# every observation type's options (beyond "type"); ``kinematics`` is checked on its own below
+# every observation type's options (beyond "type")
 OBSERVATION_OPTIONS: dict[str, dict[str, tuple[Callable, str]]] = {
-    "kinematics": {},
+    "kinematics": {"vehicles_count": _num(1, 64, integer=True),
+                   "features": _names(KINEMATIC_FEATURES),
+                   "x_range": _num(1.0, 1000.0),  # [m]
+                   "speed_range": _num(1.0, 200.0)},  # [m/s]
     "Kinematics": KINEMATICS_OPTIONS,
     "OccupancyGrid": {"features": _names((*HIGHWAY_FEATURES, "on_road")),
                       "grid_size": _optional(_grid_size()),
@@ -376,33 +379,9 @@ def _validate_action(value) -> None:
                          "are both false; at least one must be true")
 
 
-OBSERVATION_RANGES = {"x_range": (1.0, 1000.0, "m"), "speed_range": (1.0, 200.0, "m/s")}
-
-
 def _validate_observation(value) -> None:
     kind = _check_type(value, "observation", OBSERVATION_TYPES)
-    if kind != "kinematics":
-        _check_options(value, "observation", OBSERVATION_OPTIONS[kind])
-        return
-    allowed = {"type", "vehicles_count", "features", *OBSERVATION_RANGES}
-    extra = sorted(map(str, set(value) - allowed))
-    if extra:
-        raise ValueError(f"config['observation'] has unknown key(s) {extra}; "
-                         f"allowed: {sorted(allowed)}")
-    n = value.get("vehicles_count", 7)
-    if not _integer(n) or not 1 <= n <= 64:
-        raise ValueError(f"config['observation']['vehicles_count'] = {n!r} is invalid: "
-                         "expected an integer in 1..64")
-    feats = value.get("features", ["presence"])
-    if (not isinstance(feats, (list, tuple)) or not feats or len(feats) > 64
-            or any(not isinstance(f, str) or f not in KINEMATIC_FEATURES for f in feats)):
-        raise ValueError(f"config['observation']['features'] = {feats!r} is invalid: "
-                         f"expected a non-empty list from {list(KINEMATIC_FEATURES)}")
-    for key, (lo, hi, unit) in OBSERVATION_RANGES.items():
-        v = value.get(key, lo)
-        if not _real(v) or not lo <= v <= hi:
-            raise ValueError(f"config['observation'][{key!r}] = {v!r} is invalid: "
-                             f"expected a finite number in [{lo}, {hi}] ({unit})")
+    _check_options(value, "observation", OBSERVATION_OPTIONS[kind])
 
 
 def _validate_noise(value) -> None:

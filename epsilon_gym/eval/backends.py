@@ -14,7 +14,7 @@ import signal
 import threading
 from collections import deque
 from collections.abc import Callable, Generator, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import ALL_COMPLETED, FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
@@ -24,6 +24,14 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 class WorkerDied(RuntimeError):
     """A worker process died (SIGKILL, the out-of-memory killer) running the same item twice."""
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
 
 
 def _init_worker() -> None:
@@ -68,10 +76,16 @@ def _run_pool(fn: Callable[[Any], Any], queue: deque, workers: int,
     running: dict[Future, Any] = {}
     try:
         while queue or running:
+            pool_broke = False
             while queue and len(running) < workers:
                 item = queue.popleft()
-                running[pool.submit(fn, item)] = item
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
+                try:
+                    running[pool.submit(fn, item)] = item
+                except BrokenProcessPool:  # a worker died after the last wait: not started
+                    queue.appendleft(item)
+                    pool_broke = True
+                    break
+            done, _ = wait(running, return_when=ALL_COMPLETED if pool_broke else FIRST_COMPLETED)
             broken = []
             for fut in done:
                 item = running.pop(fut)
@@ -79,7 +93,7 @@ def _run_pool(fn: Callable[[Any], Any], queue: deque, workers: int,
                     broken.append(item)
                 else:
                     yield fut.result()
-            if broken:
+            if broken or pool_broke:
                 return broken + list(running.values())
         return []
     finally:
@@ -92,7 +106,7 @@ class LocalBackend:
     its worker twice raises ``WorkerDied`` naming it (``describe(item)``)."""
 
     def __init__(self, workers: int | None = None):
-        self.workers = max(1, int(workers or os.cpu_count() or 1))
+        self.workers = max(1, int(workers or available_cores()))
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any],
              describe: Callable[[Any], str] = repr) -> Iterator[Any]:

@@ -23,6 +23,10 @@ LAT_ACC_MAX = 4.89            # [m/s^2]
 LON_JERK_MAX = 4.13           # [m/s^3]
 SCORE_WEIGHTS = {"progress": 5.0, "ttc": 5.0, "speed": 4.0, "comfort": 2.0}
 MIN_LANE_CHANGE_DISTANCE = 1.0  # [m] progress floor when normalising lane changes per km
+# The info keys ``episode_metrics`` reads to compute the driving score (a subset of
+# envs/info_keys.INFO_KEYS); an env whose info lacks one would be scored from defaults.
+SCORE_INFO_KEYS = ("time", "speed", "speed_limit", "collision", "offroad", "progress",
+                   "acceleration", "lateral_acceleration", "max_abs_jerk", "min_ttc")
 
 
 def _arr(steps: Sequence[dict], key: str, default: float = 0.0) -> np.ndarray:

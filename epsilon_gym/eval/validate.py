@@ -5,10 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-# The info keys ``metrics.episode_metrics`` reads to compute the driving score (a subset of
-# envs/info_keys.INFO_KEYS); an env whose info lacks one would be scored from defaults.
-SCORE_INFO_KEYS = ("time", "speed", "speed_limit", "collision", "offroad", "progress",
-                   "acceleration", "lateral_acceleration", "max_abs_jerk", "min_ttc")
+from .metrics import SCORE_INFO_KEYS
 
 
 def check_agents(names: Sequence[str]) -> None:

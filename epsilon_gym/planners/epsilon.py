@@ -22,6 +22,8 @@ from .behaviour import BehaviourPlanner
 from .control.fallback import FallbackConfig, collides, fallback_trajectory, stop_trajectory
 from .control.tracker import TrackerConfig, TrackingDiagnostics, TrajectoryTracker
 from .decision import Decision
+from .eudm import cfb
+from .eudm.perception import perceive
 from .ssc.planner import SscConfig, SscPlanner, SscResult, lane_keeping_decision
 
 
@@ -262,9 +264,6 @@ class EpsilonPipeline:
         least ``cfb.branch_prob``, and more likely than not. Computed once per scene."""
         if self._changers_memo[0] is scene:
             return self._changers_memo[1]
-        from .eudm import cfb
-        from .eudm.perception import perceive
-
         out: tuple[set, set] = (set(), set())
         if scene.n:
             c = self.eudm.config

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..traffic.ego_control import ACCELERATE
+from ..traffic.ego_control import ACCELERATE, target_lane_for
 from ..traffic.scene import Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
 from .behaviour import BehaviourPlanner, StageTimer
@@ -20,8 +20,8 @@ from .eudm.cost import evaluate
 from .eudm.dcp_tree import LAT_NAMES, layer_steps
 from .eudm.key_vehicles import key_world, planning_road, select_key_vehicles
 from .eudm.outcome import build_decision, evaluation, lateral_for_target, scenario_list
-from .eudm.perception import Tracker, intention_targets, perceive
-from .eudm.rollout import EgoPlan, simulate
+from .eudm.perception import Tracker, perceive
+from .eudm.rollout import EgoPlan, plan_lanes, simulate
 
 HORIZON = 4.0  # [s] one layer
 N_INTERVALS = 4  # cost evaluated on 1 s intervals
@@ -52,10 +52,7 @@ class MpdmPlanner(BehaviourPlanner):
                                              (RIGHT, road.right_ids[e.lane] >= 0)) if ok]
         lat = np.repeat(np.array(lats, dtype=np.int64)[:, None], N_INTERVALS, axis=1)
         lon = np.full(len(lats), ACCELERATE, dtype=np.int64)
-        anchor = np.full(lat.shape, e.lane, dtype=np.int64)
-        side = np.where(lat == LEFT, road.left_ids[anchor],
-                        np.where(lat == RIGHT, road.right_ids[anchor], anchor))
-        target = np.where(side >= 0, side, anchor)
+        anchor, target = plan_lanes(lat, e.lane, road)
         return EgoPlan(lat=lat, anchor=anchor, target=target, lon=lon)
 
     def _plan(self, scene: Scene, oracle_state: dict | None, timer: StageTimer) -> Decision:
@@ -67,7 +64,8 @@ class MpdmPlanner(BehaviourPlanner):
         intent = cfb.rule_intentions(p, c)
         key = select_key_vehicles(scene, p, c, cfb.one_hot(intent))
         world = key_world(p, key, c)
-        targets = intention_targets(p.lane[key][None, :], intent[key][None, :], road)
+        targets = target_lane_for(intent[key][None, :], p.lane[key][None, :], road.left_ids,
+                                  road.right_ids)
         timer.mark("perception")
         # 2. the policies, rolled out and costed
         plan = self._policies(scene)

@@ -100,20 +100,6 @@ def test_bad_arguments_are_refused(kwargs, match):
         bench_stress(["eudm"], **{"episodes": 1, **kwargs})
 
 
-def test_ssc_retries_stop_at_their_time_budget():
-    """The emergency-stop scene of the SSC tests: its decision fails and a later retry plans;
-    with no retry budget left the first failure comes back and says what was skipped."""
-    from epsilon_gym.planners.ssc import SscConfig, SscPlanner
-    from epsilon_gym.testing import Car, make_decision, make_scene
-
-    scene = make_scene([Car(1, 30.0, 0.0, d=-1.2)], ego_lane=1, ego_s=100.0, ego_speed=20.0,
-                       lanes=4)
-    dec = make_decision(scene, accel=0.0)
-    assert SscPlanner().plan(scene, dec).ok
-    res = SscPlanner(SscConfig(retry_budget_s=0.0)).plan(scene, dec)
-    assert not res.ok and res.message.endswith("time budget: 10 of 10 retries not tried")
-
-
 def test_stress_command_writes_the_report_and_refuses_unknown_agents(tmp_path, capsys):
     from epsilon_gym.cli import main
 

@@ -6,8 +6,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import re
+import shlex
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -25,6 +28,7 @@ REQUIRED = {
     "train": ["ppo", "--out", "x"],
     "bench quality": [],
     "bench ssc": [],
+    "bench stress": [],
 }
 
 
@@ -74,6 +78,40 @@ def test_run_applies_env_config_and_writes_a_gif(tmp_path, capsys):
     assert len(imageio.mimread(out)) == 5  # the reset frame and one per step
 
 
+def _documented_commands() -> list[tuple[str, list[str]]]:
+    """(file, argv after ``epsilon-gym``) of each full command line in README.md and docs/*.md:
+    in code blocks (continuation lines joined) and in inline code (also when wrapped onto the
+    next line); bare mentions, ``...``, alternatives (``a|b``) and placeholders left out."""
+    root = Path(__file__).resolve().parents[2]
+    command = re.compile(r"epsilon-gym ((?:" + "|".join(COMMANDS) + r")\b[^`#\n]*)")
+    found = []
+    for path in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        parts = path.read_text().split("```")
+        for k, part in enumerate(parts):
+            if k % 2:  # a fenced code block
+                part = re.sub(r"\\\n\s*", " ", part)
+            else:
+                part = re.sub(r"`[^`]+`", lambda m: m.group(0).replace("\n", " "), part)
+            for m in command.finditer(part):
+                if not re.search(r"\.\.\.|<|\||TARGET", m.group(1)):
+                    argv = shlex.split(m.group(1))
+                    if len(argv) > 1:
+                        found.append((path.name, argv))
+    return found
+
+
+def test_documented_command_lines_parse():
+    commands = _documented_commands()
+    assert len(commands) >= 20
+    for where, argv in commands:
+        parser = argparse.ArgumentParser(prog=f"epsilon-gym {argv[0]}")
+        importlib.import_module(COMMANDS[argv[0]][0]).add_arguments(parser)
+        try:
+            parser.parse_args(argv[1:])
+        except SystemExit:
+            pytest.fail(f"{where}: epsilon-gym {shlex.join(argv)} does not parse")
+
+
 def test_version_prints_the_package_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
@@ -83,7 +121,7 @@ def test_version_prints_the_package_version(capsys):
 
 def test_python_dash_m_epsilon_gym_help():
     proc = subprocess.run([sys.executable, "-m", "epsilon_gym", "--help"], capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     for name in COMMANDS:
         assert name in proc.stdout

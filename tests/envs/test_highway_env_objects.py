@@ -86,6 +86,11 @@ def test_get_available_actions():
     for _ in range(3):
         env.step(3)  # FASTER up to the highest target speed
     assert 3 not in u.get_available_actions() and 4 in u.get_available_actions()
+    # DiscreteMetaAction with one axis: (SLOWER, IDLE, FASTER) or (LANE_LEFT, IDLE, LANE_RIGHT)
+    u = _env(ego_speed=20.0, action={"type": "DiscreteMetaAction", "lateral": False}).unwrapped
+    assert u.get_available_actions() == [1, 2]  # already at the lowest target speed
+    u = _env(initial_lane_id=0, action={"type": "DiscreteMetaAction", "longitudinal": False})
+    assert u.unwrapped.get_available_actions() == [1, 2]
     u = _env(action={"type": "continuous"}).unwrapped
     with pytest.raises(NotImplementedError, match="semantic, meta"):
         u.get_available_actions()

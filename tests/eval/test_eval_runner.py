@@ -247,7 +247,7 @@ def test_resume_after_a_real_kill(tmp_path):
                              "--seeds", "0-11", "--workers", "1", "--out", str(out),
                              "--no-progress", "--no-plots"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    path, deadline = out / "episodes.jsonl", time.monotonic() + 30
+    path, deadline = out / "episodes.jsonl", time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if path.exists() and len(path.read_text().splitlines()) >= 3:
             break

@@ -2,6 +2,7 @@
 budget, a degraded (flagged) decision past it, typed errors for non-finite scenes."""
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ from epsilon_gym.planners.behaviour import InvalidSceneError, PlanningError
 from epsilon_gym.planners.eudm import EudmConfig, EudmPlanner
 from epsilon_gym.planners.mpdm import MpdmPlanner
 from epsilon_gym.testing import make_scene
+
+UNLIMITED = {"budget": {"decision_s": None}}  # no wall-clock cut: load cannot change a decision
 
 
 def noisy_dense_scene(seed: int, time: float = 0.0, n: int = 80):
@@ -42,20 +45,24 @@ def _valid(d) -> bool:
 
 
 def test_noisy_dense_scene_is_decided_within_the_budget():
-    planner = EudmPlanner()
-    budget_ms = 1e3 * planner.config.budget.decision_s
+    """The default budget holds a whole dense decision. Measured as this thread's CPU time, so
+    a loaded machine does not fail it; the planner's own wall-clock check is off, so load never
+    degrades the decision either."""
+    budget_s = EudmConfig().budget.decision_s
+    planner = EudmPlanner(EudmConfig.from_dict(UNLIMITED))
     for k in range(4):  # a few planning cycles: tracks and beliefs build up
         scene = noisy_dense_scene(seed=k, time=0.5 * k)
         assert scene.n == 80
+        t0 = time.thread_time()
         d = planner.plan(scene)
+        cpu_s = time.thread_time() - t0
         assert _valid(d)
-        assert d.timing_ms["total"] < budget_ms, d.timing_ms
-        assert d.fallback is None or "budget" not in d.fallback
+        assert cpu_s < budget_s, (cpu_s, d.timing_ms)
 
 
 def test_past_the_budget_the_decision_is_degraded_and_flagged():
     scene = noisy_dense_scene(seed=3)
-    full = EudmPlanner().plan(scene)
+    full = EudmPlanner(EudmConfig.from_dict(UNLIMITED)).plan(scene)
     tight = EudmPlanner(EudmConfig.from_dict({"budget": {"decision_s": 1e-9}})).plan(scene)
     assert len(full.scenarios) > 1 and full.fallback is None
     assert _valid(tight) and tight.fallback == "time budget: most likely scenario only"
@@ -93,7 +100,7 @@ def test_past_the_budget_the_emergency_switches_are_not_tried():
                         dict(lane=2, ds=5.0, speed=25.0, id=4)],
                        ego_lane=1, ego_speed=25.0, time=1.0)
     no_evasive = {"reactive": {"evasive": False}}
-    d = EudmPlanner(EudmConfig.from_dict(no_evasive)).plan(scene)
+    d = EudmPlanner(EudmConfig.from_dict({**no_evasive, **UNLIMITED})).plan(scene)
     assert d.fallback is None and d.sequence[0][0] in ("LCL", "LCR")  # the emergency swerve
     tight = EudmConfig.from_dict({**no_evasive, "budget": {"decision_s": 1e-9}})
     d = EudmPlanner(tight).plan(scene)

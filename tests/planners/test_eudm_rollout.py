@@ -25,7 +25,7 @@ def test_single_scene_matches_hand_computed_idm():
     p = perceive(scene, c)
     world = key_world(p, np.array([0]), c)
     lat = np.full((1, 5), KEEP)
-    anchor, target = plan_lanes(lat, 1, 1, scene.road)
+    anchor, target = plan_lanes(lat, 1, scene.road)
     plan = EgoPlan(lat, anchor, target, np.array([MAINTAIN]))
     dts, layer = layer_steps(layer_durations(0.0), 0.2)
     ro = simulate(scene.road, world, plan, np.array([[1]]), dts, layer, v_ref=30.0, rss_lane=1)
@@ -53,7 +53,7 @@ def test_shared_prefixes_equal_independent_rollouts():
     p = perceive(scene, c)
     world = key_world(p, np.arange(3), c)
     lat, lon = enumerate_sequences(KEEP)
-    anchor, target = plan_lanes(lat, 1, 1, scene.road)
+    anchor, target = plan_lanes(lat, 1, scene.road)
     plan = EgoPlan(lat, anchor, target, lon)
     dts, layer = layer_steps(layer_durations(0.5), 0.2)
     targets = np.array([[1, 0, 2], [1, 0, 1]])  # two scenarios

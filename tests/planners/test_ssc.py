@@ -265,18 +265,34 @@ def test_start_acceleration_steps_to_the_decisions_hard_braking():
     assert gentle.ok and gentle.trajectory.accel[0] == pytest.approx(0.0, abs=0.05)
 
 
-def test_emergency_stop_brakes_and_swerves_around_a_vehicle_stopped_ahead():
+def _stopped_car_ahead():
     """A car stopped 30 m ahead, 1.2 m right of the lane centre, and a decision that keeps the
-    speed: braking straight at 5 m/s^2 from 20 m/s needs 40 m, so the decision's corridor
-    fails; the emergency stop brakes fully and its seeds move left around the car."""
+    ego's 20 m/s."""
     scene = make_scene([Car(1, 30.0, 0.0, d=-1.2)], ego_lane=1, ego_s=100.0, ego_speed=20.0,
                        lanes=4)
-    dec = make_decision(scene, accel=0.0)
+    return scene, make_decision(scene, accel=0.0)
+
+
+def test_emergency_stop_brakes_and_swerves_around_a_vehicle_stopped_ahead():
+    """Braking straight at 5 m/s^2 from 20 m/s needs 40 m, so the decision's corridor fails;
+    the emergency stop brakes fully and its seeds move left around the car (retries not cut
+    short by the wall-clock retry budget)."""
+    scene, dec = _stopped_car_ahead()
     assert not SscPlanner(SscConfig(emergency_stop=None)).plan(scene, dec).ok
-    res = SscPlanner().plan(scene, dec)
+    res = SscPlanner(SscConfig(retry_budget_s=None)).plan(scene, dec)
     assert res.ok and res.message.startswith("emergency stop")
     tr = res.trajectory
     assert tr.accel[0] == pytest.approx(-5.0, abs=0.05) and tr.speed[-1] < 0.1
     assert not boxes_overlap(tr.x, tr.y, tr.heading, scene.ego.length, scene.ego.width, scene.x[0],
                              scene.y[0], scene.heading[0], scene.length[0], scene.width[0]).any()
     assert np.max(np.abs(tr.y - scene.ego.y)) > 0.5  # it did swerve
+
+
+def test_retries_stop_at_their_time_budget():
+    """The decision fails and a later retry plans; with no retry budget left the first failure
+    comes back and says what was skipped."""
+    scene, dec = _stopped_car_ahead()
+    assert SscPlanner(SscConfig(retry_budget_s=None)).plan(scene, dec).ok
+    res = SscPlanner(SscConfig(retry_budget_s=0.0)).plan(scene, dec)
+    assert not res.ok and res.failure is SscFailure.INFEASIBLE_CORRIDOR
+    assert res.message.endswith("time budget: 10 of 10 retries not tried")

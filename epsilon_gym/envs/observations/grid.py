@@ -81,11 +81,10 @@ class OccupancyGrid:
             cols[f] = cols[f] - cols[f][0]
         i, j = self.cells(cols["x"], cols["y"])
         keep = self._inside(i, j)
-        # the lowest-index vehicle in a cell wins: first occurrence of each cell in index order
+        # the lowest-index vehicle in a cell wins: ``rows`` ascends (the ego, vehicle 0, first),
+        # so that is each cell's first occurrence
         flat = np.where(keep, i * self.shape[2] + j, -1)
-        order = np.argsort(rows, kind="stable")
-        _, first = np.unique(flat[order], return_index=True)
-        first = order[first]
+        _, first = np.unique(flat, return_index=True)
         first = first[flat[first] >= 0]
         for layer, f in enumerate(self.features):
             if f == "on_road":

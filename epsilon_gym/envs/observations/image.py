@@ -1,10 +1,9 @@
-"""highway-env's ``GrayscaleObservation``: its own renderer draws the highway-env mirrors of the
-traffic (synced first where they are not live views of it) into a (stack_size, width, height)
-uint8 stack of grayscale frames, the oldest first."""
+"""highway-env's ``GrayscaleObservation``: its own renderer draws the highway-env views of the
+traffic (envs/mirrors.py) into a (stack_size, width, height) uint8 stack of grayscale frames,
+the oldest first."""
 
 from __future__ import annotations
 
-import numpy as np
 from highway_env.envs.common.observation import GrayscaleObservation as _HighwayGrayscale
 
 
@@ -19,9 +18,3 @@ class GrayscaleObservation(_HighwayGrayscale):
         # a shape given as a list (JSON, YAML) is a tuple here
         super().__init__(env, tuple(observation_shape), int(stack_size), list(weights),
                          scaling=scaling, centering_position=centering_position)
-
-    def observe(self) -> np.ndarray:
-        sync = getattr(self.env, "_sync_mirrors", None)  # mirrors that are not live views
-        if sync is not None:
-            sync()
-        return super().observe()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from .vehicles import MAX_SPEED, PERCEPTION_DISTANCE, ego_lane_distance, lmap, vehicle_features
+from .vehicles import MAX_SPEED, ego_lane_distance, lmap, vehicle_features
 
 
 class KinematicsObservation:
@@ -103,7 +103,8 @@ class Kinematics:
         """Indices of the observed vehicles, the ego first."""
         tr = self.env.traffic
         lane_dist = ego_lane_distance(self.env)
-        near = tr.active & (np.hypot(tr.x - tr.x[0], tr.y - tr.y[0]) < PERCEPTION_DISTANCE)
+        reach = self.env.PERCEPTION_DISTANCE  # [m] highway-env's, 5 MAX_SPEED
+        near = tr.active & (np.hypot(tr.x - tr.x[0], tr.y - tr.y[0]) < reach)
         if not self.see_behind:
             near &= lane_dist > -2.0 * float(tr.length[0])
         near[0] = False

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 MAX_SPEED = 40.0  # [m/s] highway-env's Vehicle.MAX_SPEED (default normalisation ranges)
-PERCEPTION_DISTANCE = 5.0 * MAX_SPEED  # [m] highway-env's AbstractEnv.PERCEPTION_DISTANCE
 
 
 def lmap(v: np.ndarray, x: tuple[float, float], y: tuple[float, float]) -> np.ndarray:

@@ -10,11 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...traffic.ego_control import target_lane_for
 from ...traffic.neighbours import OVERLAP_MIN
 from ...traffic.scene import Scene
 from ...traffic.state import KEEP, LEFT, RIGHT
 from .config import EudmConfig
-from .perception import Perception, intention_targets
+from .perception import Perception
 
 
 def rule_intentions(p: Perception, c: EudmConfig) -> np.ndarray:
@@ -58,7 +59,7 @@ def intention_likelihood(p: Perception, position_std: float, c: EudmConfig) -> n
 
 
 def prior_belief(p: Perception, c: EudmConfig) -> np.ndarray:
-    """(n, 3) prior: ``cfb_prior`` per available side."""
+    """(n, 3) prior: ``cfb.prior`` per available side."""
     pl = np.where(p.left_ok, c.cfb.prior, 0.0)
     pr = np.where(p.right_ok, c.cfb.prior, 0.0)
     return np.column_stack([1.0 - pl - pr, pl, pr])
@@ -71,7 +72,9 @@ def soft_intentions(p: Perception, position_std: float, c: EudmConfig) -> np.nda
 
 
 class IntentionBelief:
-    """The belief filter over tracked ids (module docstring, 1)."""
+    """Bayes filter over each tracked id's lateral intention (LK, LCL, LCR): a Markov
+    transition (``cfb.start_rate``, ``cfb.lc_duration``) between observations at most
+    ``max_gap`` [s] apart in the same lane, then ``intention_likelihood``."""
 
     def __init__(self, config: EudmConfig, max_gap: float = 1.5) -> None:
         self.config = config
@@ -123,7 +126,9 @@ class Assessment:
 
 def assess(scene: Scene, p: Perception, key: np.ndarray, probs: np.ndarray,
            c: EudmConfig, dt: float = 0.5) -> Assessment:
-    """Preliminary safety assessment of the key vehicles' intentions (module docstring, 2)."""
+    """Open-loop safety assessment of the key vehicles' intentions: each intention's severity
+    for the ego's lanes every ``dt`` [s] over the horizon; a vehicle is risky where a likely
+    enough intention changes the severity by ``cfb.min_severity`` or more."""
     road = scene.road
     m = len(key)
     ego_lane = int(p.frame.nearest[0])
@@ -138,7 +143,8 @@ def assess(scene: Scene, p: Perception, key: np.ndarray, probs: np.ndarray,
     lane = p.lane[key]
     d_on_ego = p.frame.d[vi, ego_lane]  # lateral position in the ego-lane frame
     intents = np.array([KEEP, LEFT, RIGHT])
-    tgt = intention_targets(lane[:, None], intents[None, :], road)  # (m, 3)
+    tgt = target_lane_for(intents[None, :], lane[:, None], road.left_ids,
+                          road.right_ids)  # (m, 3)
     centre = d_on_ego[:, None] - p.frame.d[vi[:, None], tgt]  # target centre, ego frame
     u = np.maximum(np.abs(p.d_dot[key]), c.cfb.min_lat_speed)[:, None, None]
     delta = (centre - d_on_ego[:, None])[:, :, None]

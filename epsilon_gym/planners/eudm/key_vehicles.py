@@ -15,12 +15,12 @@ from .perception import Perception
 
 def select_key_vehicles(scene: Scene, p: Perception, config: EudmConfig,
                         toward_prob: np.ndarray | None = None) -> np.ndarray:
-    """Indices (into the scene) of the key vehicles, at most ``max_key_vehicles``.
+    """Indices (into the scene) of the key vehicles, at most ``key_vehicles.max_count``.
 
     As EPSILON: vehicles on the ego lane and its neighbour lanes, within the front range
     clamp(v t_comfort + 100, 30, 170) m and the rear range max(20, 5 |v_other|) m, minus the
     ego lane's vehicles behind the ego. Added: vehicles two lanes over whose probability of
-    moving toward the ego side (``toward_prob``) is at least ``key_second_lane_prob``.
+    moving toward the ego side (``toward_prob``) is at least ``key_vehicles.second_lane_prob``.
     Ranking: the nearest vehicle of each (lane, ahead/behind) group first, then the next ones,
     ties by distance.
     """

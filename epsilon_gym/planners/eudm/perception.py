@@ -11,7 +11,7 @@ import numpy as np
 from ...traffic.from_scene import traffic_from_scene
 from ...traffic.neighbours import LaneFrame, lane_frame, take_lane
 from ...traffic.scene import Scene
-from ...traffic.state import LEFT, RIGHT, Traffic
+from ...traffic.state import Traffic
 from .config import EudmConfig
 
 
@@ -118,11 +118,4 @@ def perceive(scene: Scene, config: EudmConfig, tracker: Tracker | None = None) -
                       right_ok=road.right_ids[lane] >= 0, world=world, frame=frame)
 
 
-def intention_targets(lane: np.ndarray, intention: np.ndarray, road) -> np.ndarray:
-    """Target lane ids of vehicles on ``lane`` with lateral ``intention`` (keep if no lane)."""
-    left, right = road.left_ids[lane], road.right_ids[lane]
-    tgt = np.where((intention == LEFT) & (left >= 0), left, lane)
-    return np.where((intention == RIGHT) & (right >= 0), right, tgt)
-
-
-__all__ = ["Perception", "Tracker", "intention_targets", "perceive"]
+__all__ = ["Perception", "Tracker", "perceive"]

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...traffic.ego_control import target_lane_for
 from ...traffic.scene import Scene
 from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
 from ..behaviour import BehaviourPlanner, StageTimer
@@ -29,7 +30,7 @@ from .dcp_tree import (
 )
 from .key_vehicles import key_world, oracle_world, planning_road, select_key_vehicles
 from .outcome import Evaluation, build_decision, evaluation, lateral_for_target, scenario_list
-from .perception import Perception, Tracker, intention_targets, perceive
+from .perception import Perception, Tracker, perceive
 from .rollout import EgoPlan, plan_lanes, simulate
 
 FALLBACK_LEAST_BAD = "every sequence rejected; chose the least-bad one"
@@ -123,7 +124,7 @@ class EudmPlanner(BehaviourPlanner):
         ev, q, least_bad = self._choose(batches.evaluations, scen.prob)
         if least_bad:
             notes.append(FALLBACK_LEAST_BAD)
-        self.last_evaluations, self.last_choice = batches.evaluations, (ev, q)  # diagnostics
+        self.last_choice = (ev, q)  # diagnostics
         key_ids = scene.ids[key]
         decision = build_decision(scene, ev, q, key_ids, batches.evaluations,
                                   scenario_list(key_ids, scen.intents, scen.prob),
@@ -146,7 +147,8 @@ class EudmPlanner(BehaviourPlanner):
             intents, prob = cfb.scenarios(kp, cfb.assess(scene, p, key, kp, c), c)
         else:
             intents, prob = np.argmax(kp, axis=1)[None, :], np.ones(1)
-        targets = intention_targets(p.lane[key][None, :], intents, scene.road)
+        road = scene.road
+        targets = target_lane_for(intents, p.lane[key][None, :], road.left_ids, road.right_ids)
         return ScenarioSet(key_world(p, key, c), intents, prob, targets)
 
     def _evaluate_tree(self, scene: Scene, p: Perception, key: np.ndarray, scen: ScenarioSet,
@@ -182,8 +184,10 @@ class EudmPlanner(BehaviourPlanner):
         ongoing change turns into lane keeping once the ego is in the lane it changed to."""
         road = scene.road
         e = scene.ego
-        ong = ongoing_action(self.memory, scene.time, self.config.tree.layer_time)
-        planned = self.memory is not None and self.memory.action_at(scene.time) is not None
+        layer_time = self.config.tree.layer_time
+        ong = ongoing_action(self.memory, scene.time, layer_time)
+        planned = (self.memory is not None
+                   and self.memory.action_at(scene.time, layer_time) is not None)
         lat = ong.lat
         if e.target_lane != e.lane:  # the env is executing a lane change
             # continue it, unless the previous plan cancels it now (lane keeping)
@@ -240,7 +244,7 @@ class EudmPlanner(BehaviourPlanner):
         road = planning_road(scene.road,
                              np.r_[scen.world.lane, scen.targets.ravel(), scene.ego.lane],
                              self._roads)
-        anchor, target = plan_lanes(lat, scene.ego.lane, scene.ego.lane, road)
+        anchor, target = plan_lanes(lat, scene.ego.lane, road)
         plan = EgoPlan(lat=lat, anchor=anchor, target=target, lon=lon)
         dts, step_layer = layer_steps(durations, c.tree.step_time)
         v_ref = min(scene.desired_speed, scene.speed_limit)

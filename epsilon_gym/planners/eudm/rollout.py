@@ -9,11 +9,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ...traffic.ego_control import apply_semantic, desired_speed_for
-from ...traffic.neighbours import lane_frame
+from ...traffic.ego_control import apply_semantic, desired_speed_for, target_lane_for
+from ...traffic.neighbours import LaneFrame, lane_frame
 from ...traffic.road import RoadGeometry
 from ...traffic.sim import step
-from ...traffic.state import KEEP, Traffic
+from ...traffic.state import Traffic
 from ..decision import AgentRollout, EgoRollout
 
 
@@ -29,23 +29,13 @@ class EgoPlan:
     lon: np.ndarray
 
 
-def plan_lanes(lat: np.ndarray, ego_lane: int, lc_origin: int,
+def plan_lanes(lat: np.ndarray, ego_lane: int,
                road: RoadGeometry) -> tuple[np.ndarray, np.ndarray]:
-    """Anchor and target lanes (Q, H) of each layer (see the module docstring).
-
-    ``ego_lane``: the ego's nearest lane now; ``lc_origin``: the lane an ongoing lane change
-    started from (== ego_lane when none is ongoing).
-    """
-    left, right = road.left_ids, road.right_ids
-    q, h = lat.shape
-    is_lc = lat != KEEP
-    started = np.cumsum(is_lc, axis=1) > 0
-    # an ongoing change (first layer L/R) started from lc_origin; a later one from ego_lane
-    origin = np.where(is_lc[:, :1], lc_origin, ego_lane) * np.ones((1, h), dtype=np.int64)
-    anchor = np.where(started, origin, ego_lane)
-    side = np.where(lat == 1, left[anchor], np.where(lat == 2, right[anchor], anchor))
-    target = np.where(side >= 0, side, anchor)
-    return anchor, target
+    """Anchor and target lanes (Q, H) of each layer of the sequences ``lat`` (Q, H): every
+    action is taken from the ego's nearest lane now, ``ego_lane``; the target is the lane on
+    that side (the anchor itself where there is none)."""
+    anchor = np.full(lat.shape, ego_lane, dtype=np.int64)
+    return anchor, target_lane_for(lat, anchor, road.left_ids, road.right_ids)
 
 
 @dataclass
@@ -151,7 +141,7 @@ class _Recorder:
         self.rss_lane = rss_lane
         self.half_len = 0.5 * np.asarray(length)
 
-    def sample(self, k: int, tr: Traffic, frame, m: int) -> None:
+    def sample(self, k: int, tr: Traffic, frame: LaneFrame, m: int) -> None:
         """Sample k of the first ``m`` rows."""
         rec = self.rec
         for name, v in (("x", tr.x), ("y", tr.y), ("heading", tr.heading), ("speed", tr.speed)):
@@ -162,7 +152,7 @@ class _Recorder:
         rec["dpsi"][k, :m] = frame.dpsi[..., self.rss_lane]
         self.ego_lane[k, :m] = frame.nearest[:, 0]
 
-    def leader(self, layer: int, tr: Traffic, frame, m: int) -> None:
+    def leader(self, layer: int, tr: Traffic, frame: LaneFrame, m: int) -> None:
         """The ego's leader on its target lane at the end of ``layer``."""
         rows = np.arange(m)
         lane = tr.target_lane[:, 0]

@@ -95,7 +95,7 @@ class SscResult:
     """``ok`` and the world ``trajectory`` (t relative to the scene time), else a typed
     ``failure``; ``message`` says why (or, on success, notes such as "followers ignored"); the
     corridor ``cubes``, OSQP ``status``/``iterations``, the ``timing_ms`` by step, whether the
-    corridor was ``truncated``."""
+    corridor was ``truncated`` and the s-d-t ``grid`` it was built on (None before a grid)."""
 
     ok: bool
     trajectory: Trajectory | None
@@ -489,6 +489,11 @@ class SscPlanner:
         return ctrl / pcs.T[:, None, None]
 
 
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    """Quintic smoothstep of u in [0, 1]: 0 -> 0, 1 -> 1, first and second derivatives 0."""
+    return u**3 * (10 - 15 * u + 6 * u * u)
+
+
 def _join(note: str, more: str) -> str:
     return f"{note}; {more}" if note else more
 
@@ -514,11 +519,10 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
     """The decision's ego rollout projected onto the ego's current lane: the same progress s(t)
     along it, the lateral offset returning to the lane centre over ``settle`` [s] (quintic
     smoothstep); agents unchanged. None when the rollout has no usable samples."""
-
     lane = scene.road.lanes[scene.ego.lane]
     es = decision.ego
     try:
-        t = relative_times(np.asarray(es.t, float), scene.time, decision.dt)
+        t = decision.times_from(scene.time)
         s, _ = to_frenet(lane, np.asarray(es.x, float), np.asarray(es.y, float))
     except (KeyError, ValueError, TypeError):
         return None
@@ -526,7 +530,7 @@ def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0)
         return None
     s0, d0 = (float(a) for a in to_frenet(lane, scene.ego.x, scene.ego.y))
     u = np.clip(t / settle, 0.0, 1.0)
-    d = d0 * (1.0 - u**3 * (10 - 15 * u + 6 * u * u))
+    d = d0 * (1.0 - _smoothstep(u))
     x, y, h = to_cartesian(lane, s, d)
     new = dataclasses.replace(es, x=x, y=y, heading=h, lane=np.full(len(t), scene.ego.lane))
     seq = [("LK", lon) for _, lon in decision.sequence] if decision.sequence else []
@@ -539,7 +543,6 @@ def braking_decision(scene: Scene, decision: Decision, decel: float,
     by ``shift`` [m] (d, left-positive; quintic smoothstep over 80 % of the stopping time,
     0.6-2 s: sideways motion needs forward speed), on the decision's sample times; agents
     unchanged. None without usable samples."""
-
     lane = scene.road.lanes[scene.ego.lane]
     try:
         t = decision.times_from(scene.time)
@@ -552,7 +555,7 @@ def braking_decision(scene: Scene, decision: Decision, decel: float,
     tm = np.minimum(t, v0 / decel)
     s = s0 + v0 * tm - 0.5 * decel * tm * tm
     u = np.clip(t / float(np.clip(0.8 * v0 / decel, 0.6, 2.0)), 0.0, 1.0)
-    x, y, h = to_cartesian(lane, s, d0 + shift * u**3 * (10 - 15 * u + 6 * u * u))
+    x, y, h = to_cartesian(lane, s, d0 + shift * _smoothstep(u))
     new = dataclasses.replace(decision.ego, x=x, y=y, heading=h, speed=v0 - decel * tm,
                               accel=np.where(t < v0 / decel, -decel, 0.0),
                               lane=np.full(len(t), scene.ego.lane))

@@ -17,7 +17,7 @@ import osqp
 import scipy.sparse as sp
 from osqp.interface import OSQPException
 
-from .bezier import bernstein_basis, derivative_sq_hessian
+from .bezier import bernstein_basis, derivative_matrix, derivative_sq_hessian
 
 DEG = 5
 NC = DEG + 1  # control points per piece and axis
@@ -27,8 +27,7 @@ NV = 2 * NC  # variables per piece
 @dataclass(frozen=True)
 class QpConfig:
     """Weights, dynamic bounds (s-ddot [m/s^2], d-ddot [m/s^2]; s-dot and d-dot bounds come per
-    cube from the corridor) and OSQP settings (see the module docstring of ``planner.py`` for
-    the measurements behind them)."""
+    cube from the corridor) and OSQP settings (the measurements behind them: docs/design/ssc.md)."""
 
     w_jerk: float = 1.0
     w_prox_s: float = 1.0
@@ -464,8 +463,6 @@ def evaluate(x: np.ndarray, t_lo: np.ndarray, T: np.ndarray, t: np.ndarray,
              k_max: int = 3) -> np.ndarray:
     """Derivatives 0..k_max of the scaled pieces x (N, 2, 6) at times t (M,) [s]:
     (k_max+1, 2, M). Times outside [t_lo[0], t_lo[-1] + T[-1]] are clamped."""
-    from .bezier import derivative_matrix
-
     n = len(T)
     t = np.clip(np.asarray(t, float), t_lo[0], t_lo[-1] + T[-1])
     p = np.clip(np.searchsorted(t_lo, t, side="right") - 1, 0, n - 1)
