@@ -43,7 +43,7 @@ def observe_belief(config: EudmConfig, seeds,
             p = perceive(scene, config, tracker)
             post = belief.update(scene, p)
             truth = u.oracle_state()
-            tr, intent = truth["traffic"], truth["intentions"][scene.ids]
+            tr, intent = truth.traffic, truth.intentions[scene.ids]
             in_lane = tr.target_lane[scene.ids] == p.lane  # not (yet) changing lanes
             drifting = (intent != KEEP) & in_lane & (p.lane != scene.ego.lane)  # not arrived yet
             lane_keeping = ((intent == KEEP) & in_lane & ~tr.crashed[scene.ids]

@@ -22,7 +22,7 @@ from ..traffic import sim
 from ..traffic.ego_control import action_index
 from ..traffic.neighbours import lane_frame
 from ..traffic.road import RoadGeometry
-from ..traffic.scene import EgoState, Scene
+from ..traffic.scene import EgoState, OracleState, Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
 from .actions import MetaAction, SemanticAction, make_action_type
 from .config import default_config, validate
@@ -295,12 +295,12 @@ class EpsilonEnv(AbstractEnv):
         )
         return self._scene_cache
 
-    def oracle_state(self) -> dict:
+    def oracle_state(self) -> OracleState:
         """Hidden ground truth for the explicitly named oracle ablation and for tests: the true
         traffic arrays, each vehicle's style index and lateral intention. Planners never read
         it except ``eudm-oracle``."""
-        return {"traffic": self.traffic.copy(), "styles": self.styles.copy(),
-                "intentions": self.intentions.copy()}
+        return OracleState(traffic=self.traffic.copy(), styles=self.styles.copy(),
+                           intentions=self.intentions.copy())
 
     # ---- highway-env API on the arrays -----------------------------------------------------
     def get_available_actions(self) -> list[int]:

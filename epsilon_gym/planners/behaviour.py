@@ -9,7 +9,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from ..traffic.scene import Scene
+from ..traffic.scene import OracleState, Scene
 from .decision import Decision
 
 
@@ -81,7 +81,7 @@ class BehaviourPlanner(ABC):
         self.last_time = -np.inf
         self._reset_memory()
 
-    def plan(self, scene: Scene, oracle_state: dict | None = None) -> Decision:
+    def plan(self, scene: Scene, oracle_state: OracleState | None = None) -> Decision:
         """The decision for ``scene`` (``oracle_state``: the env's ``oracle_state()``, for
         planners that read the true world)."""
         timer = StageTimer()
@@ -99,7 +99,8 @@ class BehaviourPlanner(ABC):
         return decision
 
     @abstractmethod
-    def _plan(self, scene: Scene, oracle_state: dict | None, timer: StageTimer) -> Decision:
+    def _plan(self, scene: Scene, oracle_state: OracleState | None,
+              timer: StageTimer) -> Decision:
         """One decision; ``timer.mark(stage)`` after each stage."""
 
     @abstractmethod

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..traffic.ego_control import ACCELERATE, target_lane_for
-from ..traffic.scene import Scene
+from ..traffic.scene import OracleState, Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
 from .behaviour import BehaviourPlanner, StageTimer
 from .decision import Decision
@@ -55,7 +55,8 @@ class MpdmPlanner(BehaviourPlanner):
         anchor, target = plan_lanes(lat, e.lane, road)
         return EgoPlan(lat=lat, anchor=anchor, target=target, lon=lon)
 
-    def _plan(self, scene: Scene, oracle_state: dict | None, timer: StageTimer) -> Decision:
+    def _plan(self, scene: Scene, oracle_state: OracleState | None,
+              timer: StageTimer) -> Decision:
         c = self.config
         road = scene.road
         e = scene.ego

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .road import RoadGeometry
+from .state import Traffic
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,18 @@ class BezierPieces:
     t_lo: np.ndarray
     T: np.ndarray
     s_offset: float
+
+
+@dataclass(frozen=True)
+class OracleState:
+    """Hidden ground truth of the env (copies): the true ``traffic`` arrays (driver parameters
+    included), each vehicle's driver ``styles`` index and lateral ``intentions``
+    (``traffic.state`` KEEP / LEFT / RIGHT), indexed like ``traffic`` (ego = 0). Only the
+    oracle ablation and the tests read it."""
+
+    traffic: Traffic
+    styles: np.ndarray
+    intentions: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -43,7 +43,7 @@ def test_oracle_sees_true_cut_in_intentions():
     names = {0: "LK", 1: "LCL", 2: "LCR"}
     seen_cut_in = False
     for _ in range(60):
-        truth = u.oracle_state()["intentions"]
+        truth = u.oracle_state().intentions
         obs, _, term, trunc, info = env.step(agent.act(obs, info))
         d = agent.last_info.decision
         assert len(d.scenarios) == 1

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...traffic.road import RoadGeometry
-from ...traffic.scene import Scene
+from ...traffic.scene import OracleState, Scene
 from ...traffic.state import LEFT, RIGHT, Traffic
 from .config import EudmConfig
 from .perception import Perception
@@ -77,7 +77,7 @@ def key_world(p: Perception, key: np.ndarray, config: EudmConfig) -> Traffic:
     return tr
 
 
-def oracle_world(scene: Scene, oracle_state: dict, p: Perception,
+def oracle_world(scene: Scene, oracle_state: OracleState, p: Perception,
                  key: np.ndarray) -> tuple[Traffic, np.ndarray]:
     """The key vehicles with their TRUE states, parameters and current lane targets (their
     hidden intentions: cut-ins and lane changes under way) from the env's ``oracle_state()``
@@ -85,7 +85,7 @@ def oracle_world(scene: Scene, oracle_state: dict, p: Perception,
     in a world of only the key vehicles would differ from the env's (it sees all traffic),
     and predicting vehicles that move out of the way makes the ego cut in. Returns the world
     and the true intentions of the key vehicles."""
-    true = oracle_state["traffic"]
+    true = oracle_state.traffic
     ids = scene.ids[key]
     tr = p.world.select(np.concatenate([[0], key + 1]))
     for name in ("v0", "a", "b", "T", "s0", "delta", "b_max", "gap_offset", "politeness",
@@ -94,7 +94,7 @@ def oracle_world(scene: Scene, oracle_state: dict, p: Perception,
     for name in ("x", "y", "heading", "speed", "accel", "target_lane", "accel_cmd", "lane"):
         getattr(tr, name)[1:] = np.asarray(getattr(true, name))[ids]
     tr.mobil[1:] = False
-    intentions = np.asarray(oracle_state["intentions"])[ids]
+    intentions = np.asarray(oracle_state.intentions)[ids]
     return tr, intentions
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...traffic.ego_control import target_lane_for
-from ...traffic.scene import Scene
+from ...traffic.scene import OracleState, Scene
 from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
 from ..behaviour import BehaviourPlanner, StageTimer
 from ..decision import Decision
@@ -95,7 +95,8 @@ class EudmPlanner(BehaviourPlanner):
         self._roads.clear()
 
     # ---- one decision ---------------------------------------------------------------------
-    def _plan(self, scene: Scene, oracle_state: dict | None, timer: StageTimer) -> Decision:
+    def _plan(self, scene: Scene, oracle_state: OracleState | None,
+              timer: StageTimer) -> Decision:
         if self.oracle and oracle_state is None:
             raise ValueError("EudmPlanner(oracle=True).plan needs "
                              "oracle_state=env.unwrapped.oracle_state()")
@@ -135,7 +136,7 @@ class EudmPlanner(BehaviourPlanner):
 
     # ---- stages ---------------------------------------------------------------------------
     def _scenarios(self, scene: Scene, p: Perception, probs: np.ndarray, key: np.ndarray,
-                   oracle_state: dict | None) -> ScenarioSet:
+                   oracle_state: OracleState | None) -> ScenarioSet:
         """The true world (oracle), the CFB scenarios, or the one most-likely scenario."""
         if self.oracle:
             world, true_int = oracle_world(scene, oracle_state, p, key)
