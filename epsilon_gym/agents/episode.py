@@ -62,12 +62,35 @@ def seed_globals(seed: int) -> None:
         sys.modules["torch"].manual_seed(seed)
 
 
-def make_env(env_id: str, config: dict | None = None, render_mode: str | None = None):
-    """``gym.make(env_id, config=config, render_mode=...)``, leaving out what is empty."""
+def registered_env_ids() -> list[str]:
+    """The registered namespaced env ids (``epsilon_gym/*``, plugins), gymnasium's own left out."""
     import gymnasium as gym
 
     import epsilon_gym  # noqa: F401  (registers the ids)
 
+    return sorted(i for i, spec in gym.registry.items()
+                  if spec.namespace and not str(spec.entry_point).startswith("gymnasium."))
+
+
+def check_env_id(env_id: str) -> None:
+    """``ValueError`` if ``env_id`` is not registered, listing ``registered_env_ids()``."""
+    import gymnasium as gym
+
+    import epsilon_gym  # noqa: F401  (registers the ids)
+
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise ValueError(f"unknown env id {env_id!r} ({exc}); available: "
+                         f"{', '.join(registered_env_ids())}") from None
+
+
+def make_env(env_id: str, config: dict | None = None, render_mode: str | None = None):
+    """``gym.make(env_id, config=config, render_mode=...)``, leaving out what is empty; an
+    unknown id raises ``ValueError`` (``check_env_id``)."""
+    import gymnasium as gym
+
+    check_env_id(env_id)
     kwargs: dict[str, Any] = {"render_mode": render_mode} if render_mode else {}
     if config:
         kwargs["config"] = config

@@ -34,8 +34,6 @@ def run(env_id: str, agent_name: str, seed: int, duration: float, config: dict,
     per policy step, played in real time, with what the planner decided drawn on it)."""
     from ..eval.video import EpisodeRecorder, write_video
 
-    if env_id not in epsilon_gym.ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; available: {', '.join(epsilon_gym.ENV_IDS)}")
     agent = make_agent(agent_name)
     cfg = with_agent_config(agent, {"duration": duration, **config})
     env = make_env(env_id, cfg, render_mode="rgb_array" if out else None)

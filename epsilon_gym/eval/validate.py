@@ -32,23 +32,17 @@ def check_agents(names: Sequence[str]) -> None:
 
 def available_envs() -> list[str]:
     """The registered namespaced env ids (``epsilon_gym/*``, plugins), gymnasium's own excluded."""
-    import gymnasium as gym
+    from ..agents.episode import registered_env_ids
 
-    return sorted(i for i, spec in gym.registry.items()
-                  if spec.namespace and not str(spec.entry_point).startswith("gymnasium."))
+    return registered_env_ids()
 
 
 def check_envs(env_ids: Sequence[str]) -> None:
     """``ValueError`` listing the registered env ids if one of ``env_ids`` is unknown."""
-    import gymnasium as gym
+    from ..agents.episode import check_env_id
 
     for env_id in env_ids:
-        try:
-            gym.spec(env_id)
-        except gym.error.Error as exc:
-            listed = available_envs() or sorted(gym.registry)
-            raise ValueError(f"unknown env id {env_id!r} ({exc}); available: "
-                             f"{', '.join(listed)}") from None
+        check_env_id(env_id)
 
 
 def missing_score_keys(info: dict) -> list[str]:

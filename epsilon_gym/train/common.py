@@ -16,13 +16,7 @@ from ..atomic import write_json as atomic_write_json
 
 
 def make_env(env_id: str, env_config: dict | None = None) -> gym.Env:
-    """``agents.episode.make_env`` after checking the id: unknown ids raise ``ValueError``
-    listing the epsilon_gym ids."""
-    import epsilon_gym
-
-    if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; epsilon_gym ids: "
-                         f"{', '.join(epsilon_gym.ENV_IDS)}")
+    """``agents.episode.make_env`` (an unknown id raises ``ValueError`` listing the ids)."""
     return episode.make_env(env_id, dict(env_config or {}))
 
 
