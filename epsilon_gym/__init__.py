@@ -2,7 +2,8 @@
 
 Importing the package registers the env ids (string entry points, nothing heavy imported):
 ``epsilon_gym/Highway-v0``, ``epsilon_gym/CutIn-v0``, ``epsilon_gym/Merge-v0``,
-``epsilon_gym/StopAndGo-v0``.
+``epsilon_gym/StopAndGo-v0`` and the route scenarios ``epsilon_gym/Exit-v0``,
+``epsilon_gym/LaneDrop-v0``, ``epsilon_gym/RampMerge-v0``.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -14,8 +15,13 @@ ENV_IDS = {
     "epsilon_gym/CutIn-v0": "epsilon_gym.envs.scenarios:CutInEnv",
     "epsilon_gym/Merge-v0": "epsilon_gym.envs.scenarios:MergeEnv",
     "epsilon_gym/StopAndGo-v0": "epsilon_gym.envs.scenarios:StopAndGoEnv",
+    "epsilon_gym/Exit-v0": "epsilon_gym.envs.route_scenarios:ExitEnv",
+    "epsilon_gym/LaneDrop-v0": "epsilon_gym.envs.route_scenarios:LaneDropEnv",
+    "epsilon_gym/RampMerge-v0": "epsilon_gym.envs.route_scenarios:RampMergeEnv",
 }
+
 
 for _id, _entry in ENV_IDS.items():
     if _id not in registry:
-        register(id=_id, entry_point=_entry)
+        register(id=_id, entry_point=_entry,
+                 vector_entry_point="epsilon_gym.envs.vector:" + _entry.rsplit(":", 1)[1])

@@ -16,7 +16,7 @@ import numpy as np
 from .planners.decision import AgentRollout, Decision, EgoRollout
 from .traffic.frenet import lane_heading, to_cartesian, to_frenet
 from .traffic.road import RoadGeometry, straight_highway
-from .traffic.scene import EgoState, Scene
+from .traffic.scene import EgoState, Route, Scene
 
 
 @dataclass(frozen=True)
@@ -53,13 +53,13 @@ def make_scene(agents: Sequence[Car | Mapping] = (), ego_lane: int = 1, ego_s: f
                road: RoadGeometry | None = None, desired_speed: float = 30.0,
                position_std: float = 0.0, ego_target_lane: int | None = None,
                heading_std: float = 0.0, ego_accel: float = 0.0, ego_d: float = 0.0,
-               speed_limit: float | None = None) -> Scene:
+               speed_limit: float | None = None, route: Route | None = None) -> Scene:
     """A scene on ``road`` (default ``straight_highway(lanes)``): the ego 5 x 2 m on lane
     ``ego_lane`` at arc length ``ego_s`` [m], offset ``ego_d`` [m] (left-positive), heading
     along it; ``agents`` are ``Car``s (or mappings of their fields), heading along their lanes
     turned by their lateral speed. ``speed_limit`` [m/s] defaults to the ego lane's;
     ``position_std`` [m] and ``heading_std`` [rad] are the noise levels the scene reports (no
-    noise is added)."""
+    noise is added); ``route`` the ego's navigation goal (None: none)."""
     road = road or straight_highway(lanes)
     lane = road.lanes[ego_lane]
     ex, ey, eh = (float(v) for v in to_cartesian(lane, ego_s, ego_d))
@@ -84,7 +84,7 @@ def make_scene(agents: Sequence[Car | Mapping] = (), ego_lane: int = 1, ego_s: f
                  speed=np.array([c.speed for c in cars], dtype=float),
                  length=np.array([c.length for c in cars], dtype=float),
                  width=np.array([c.width for c in cars], dtype=float),
-                 position_std=position_std, heading_std=heading_std)
+                 position_std=position_std, heading_std=heading_std, route=route)
 
 
 def _smoothstep(u: np.ndarray) -> np.ndarray:

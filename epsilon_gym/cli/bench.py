@@ -1,10 +1,11 @@
 """``epsilon-gym bench TARGET``: the benchmarks and experiments of ``epsilon_gym.bench``
-(``env``, ``planner``, ``ssc``, ``calibration``, ``quality``, ``stress``;
+(``env``, ``vec``, ``planner``, ``ssc``, ``calibration``, ``quality``, ``stress``;
 docs/design/benchmarks.md).
 
 Examples::
 
     epsilon-gym bench env --seconds 20 --json docs/bench_env.json
+    epsilon-gym bench vec --num-envs 1,16,64,256 --steps 100 --json docs/bench_vec.json
     epsilon-gym bench planner --planners eudm,mpdm --json docs/bench_planner.json
     OMP_NUM_THREADS=1 taskset -c 0 epsilon-gym bench ssc --env epsilon_gym/Highway-v0
     epsilon-gym bench calibration --seeds 7000-7029 --noise 0.2,0.01
@@ -20,6 +21,7 @@ from .options import add_env_config, env_config, parse_json_config, write_report
 
 TARGETS = {
     "env": "env throughput vs highway-env (simulated s per s of env.step)",
+    "vec": "policy steps/s of the native vector env vs SubprocVecEnv and highway-fast-v0",
     "planner": "planner decision latency on recorded scenes",
     "ssc": "SSC latency on recorded (or synthetic) scenes and decisions",
     "calibration": "CFB belief against CutIn-v0 ground truth",
@@ -41,6 +43,23 @@ def _add_env(p: argparse.ArgumentParser) -> None:
                    help="seconds of env.step time per env (default 20)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
+
+
+def _add_vec(p: argparse.ArgumentParser) -> None:
+    from ..bench.vec import DEFAULT_ENVS, DEFAULT_NUM_ENVS
+
+    p.add_argument("--envs", default=",".join(DEFAULT_ENVS),
+                   help=f"comma-separated env ids (default {','.join(DEFAULT_ENVS)})")
+    p.add_argument("--num-envs", default=",".join(map(str, DEFAULT_NUM_ENVS)), metavar="N,N,...",
+                   help="worlds of the native vector env, one measurement each "
+                        f"(default {','.join(map(str, DEFAULT_NUM_ENVS))})")
+    p.add_argument("--steps", type=int, default=100, metavar="K",
+                   help="vector steps per measurement (default 100)")
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--baseline", choices=("subproc", "dummy"), default="subproc",
+                   help="the single-env baselines' vec env of 2: SubprocVecEnv (default) or "
+                        "DummyVecEnv (in this process)")
 
 
 def _add_planner(p: argparse.ArgumentParser) -> None:
@@ -97,7 +116,7 @@ def _add_stress(p: argparse.ArgumentParser) -> None:
     add_env_config(p, "env config overrides over the harsh traffic (JSON object or file)")
 
 
-ADDERS = {"env": _add_env, "planner": _add_planner, "ssc": _add_ssc,
+ADDERS = {"env": _add_env, "vec": _add_vec, "planner": _add_planner, "ssc": _add_ssc,
           "calibration": _add_calibration, "quality": _add_quality, "stress": _add_stress}
 
 
@@ -119,6 +138,26 @@ def _env(args: argparse.Namespace) -> dict:
     report = bench_env(args.vehicles, args.lanes, args.frequency, args.seconds, args.seed,
                        args.rounds)
     print_env_report(report)
+    return report
+
+
+def _int_list(text: str, option: str) -> list[int]:
+    try:
+        return [int(p) for p in _comma_list(text)]
+    except ValueError:
+        raise ValueError(f"{option} must be comma-separated integers, got {text!r}") from None
+
+
+def _vec(args: argparse.Namespace) -> dict:
+    import sys
+
+    from ..bench.vec import bench_vec, print_vec_report
+
+    report = bench_vec(_comma_list(args.envs), _int_list(args.num_envs, "--num-envs"),
+                       steps=args.steps, rounds=args.rounds, seed=args.seed,
+                       baseline=args.baseline,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
+    print_vec_report(report)
     return report
 
 
@@ -203,7 +242,7 @@ def _stress(args: argparse.Namespace) -> dict:
     return report
 
 
-RUNNERS = {"env": _env, "planner": _planner, "ssc": _ssc, "calibration": _calibration,
+RUNNERS = {"env": _env, "vec": _vec, "planner": _planner, "ssc": _ssc, "calibration": _calibration,
            "quality": _quality, "stress": _stress}
 
 

@@ -4,6 +4,7 @@ Examples::
 
     epsilon-gym evaluate --agent idm --env epsilon_gym/Highway-v0 --seeds 1000-1049 --out runs/idm
     epsilon-gym evaluate --agent random --agent idm --suite dev --out runs/dev --video 1
+    epsilon-gym evaluate --agent eudm+ssc --suite hard-dev --out runs/hard   # route scenarios
     epsilon-gym evaluate --agent sb3:models/ppo.zip --env epsilon_gym/Merge-v0 --seeds 3,7,9 \\
         --env-config '{"duration": 20}' --out runs/ppo
     epsilon-gym evaluate --out runs/dev --resume ...      # continue an interrupted run

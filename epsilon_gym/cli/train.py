@@ -6,6 +6,8 @@ Examples::
     epsilon-gym train bc --env epsilon_gym/Highway-v0 --dataset runs/demos --out runs/bc
     epsilon-gym train dagger --dataset runs/demos --out runs/dagger --expert eudm
     epsilon-gym train ppo --env epsilon_gym/Highway-v0 --out runs/ppo --timesteps 100000
+    epsilon-gym train ppo --out runs/ppo64 --n-envs 64            # 64 worlds in one batched env
+    epsilon-gym train ppo --out runs/ppo_sp --n-envs 2 --vec subproc
     epsilon-gym train ppo --out runs/ppo --resume                # continue from the last checkpoint
     epsilon-gym train ppo --out runs/bc_ppo --init-from runs/bc/model.zip
     epsilon-gym train sac --out runs/sac                          # continuous actions
@@ -23,6 +25,8 @@ from .options import add_env_config, env_config
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``train`` options to ``parser``."""
+    from ..train.common import VEC_KINDS
+
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1]
     parser.add_argument("algo", choices=("bc", "dagger", "ppo", "dqn", "sac"))
@@ -39,6 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "dataset folder)")
     parser.add_argument("--expert", metavar="NAME",
                         help="dagger: expert agent (default from the hyperparams: eudm)")
+    parser.add_argument("--n-envs", type=int, metavar="N",
+                        help="ppo/dqn/sac/dagger: worlds stepped together (default from the "
+                             "hyperparams: 2)")
+    parser.add_argument("--vec", choices=VEC_KINDS, metavar="KIND",
+                        help="ppo/dqn/sac/dagger: native (one batched vector env, default), "
+                             "subproc (one process per env) or dummy (envs in sequence)")
     parser.add_argument("--init-from", metavar="ZIP", help="ppo: start from this BC/PPO policy")
     parser.add_argument("--resume", action="store_true",
                         help="continue an interrupted run in --out (RL: newest checkpoint; "
@@ -55,6 +65,14 @@ def _overrides(args: argparse.Namespace) -> dict:
         if args.timesteps < 1:
             raise ValueError("--timesteps must be >= 1")
         over["n_timesteps"] = args.timesteps
+    for flag, key, value in (("--n-envs", "n_envs", args.n_envs), ("--vec", "vec_env", args.vec)):
+        if value is None:
+            continue
+        if args.algo == "bc":
+            raise ValueError(f"{flag} does not apply to bc (it trains on a dataset)")
+        if key == "n_envs" and value < 1:
+            raise ValueError("--n-envs must be >= 1")
+        over[key] = value
     env_overrides = env_config(args)
     if env_overrides:
         over["env_config"] = env_overrides
@@ -117,8 +135,9 @@ def _dagger(args: argparse.Namespace, cfg: dict) -> dict:
 
     from ..train.common import write_yaml
     from ..train.dagger import run_dagger
-    from ..train.rl import RESUME_MAY_CHANGE, as_yaml_reads, check_resume_config
+    from ..train.rl import RESUME_MAY_CHANGE, as_yaml_reads, check_resume_config, check_vec_kind
 
+    check_vec_kind(cfg.get("vec_env", "native"))
     demos, summary = None, None
     if args.dataset:
         from ..train.bc import prepare_dataset

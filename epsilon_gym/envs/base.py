@@ -18,18 +18,19 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 from highway_env.envs.common.abstract import AbstractEnv
 
-from ..traffic import sim
 from ..traffic.ego_control import action_index
 from ..traffic.neighbours import lane_frame
 from ..traffic.road import RoadGeometry
-from ..traffic.scene import EgoState, OracleState, Scene
+from ..traffic.scene import EgoState, OracleState, Route, Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
-from .actions import MetaAction, SemanticAction, make_action_type
+from . import kernel
+from .actions import MetaAction, SemanticAction, make_action_type, side_lanes
 from .config import default_config, validate
 from .info_keys import INFO_KEYS
+from .kernel import StepStats
 from .mirrors import TrafficRoad
 from .observations import make_observation_type
-from .safety import ego_at_fault, leader_gap, time_to_collision
+from .world import Spawn, World, WorldOwner
 
 
 def ensure_xdg_runtime_dir() -> None:
@@ -43,7 +44,7 @@ def ensure_xdg_runtime_dir() -> None:
     atexit.register(shutil.rmtree, path, ignore_errors=True)
 
 
-class EpsilonEnv(AbstractEnv):
+class EpsilonEnv(WorldOwner, AbstractEnv):
     """Base class of the epsilon_gym scenarios. Subclasses build the road and the population
     (``_build_road``, ``_spawn``) and may add per-tick behaviour (``_scenario_tick``)."""
 
@@ -82,15 +83,38 @@ class EpsilonEnv(AbstractEnv):
 
     # ---- scene ----------------------------------------------------------------------------
     def _build_road(self) -> tuple[RoadGeometry, object]:
-        """Return the lane geometry and the highway-env ``Road`` used for rendering."""
+        """Return the lane geometry and the highway-env ``Road`` used for rendering. The
+        geometry depends on the config only (the worlds of a vector env share it)."""
         raise NotImplementedError
 
-    def _spawn(self) -> None:
-        """Fill ``self.traffic`` (ego = vehicle 0), ``self.styles`` and ``self.intentions``."""
+    def _spawn(self) -> Spawn:
+        """A new unbatched world (ego = vehicle 0), drawn from ``self.np_random``."""
         raise NotImplementedError
 
-    def _scenario_tick(self, dt: float) -> None:
-        """Scenario behaviour run before every simulation tick (cut-ins, braking waves)."""
+    def _scenario_tick(self, world: World, dt: float) -> None:
+        """Scenario behaviour run before every simulation tick (cut-ins, braking waves), in
+        place on ``world``; batch-generic (``world.batch_shape`` () or (B,))."""
+
+    def route(self) -> Route | None:
+        """The ego's navigation goal (None: none), from the config and ``self.geometry``."""
+        return None
+
+    def _new_world(self) -> World:
+        """Spawn an unbatched world from ``self.np_random`` (the geometry must be built)."""
+        seeds = self.np_random.integers(0, 2**63 - 1, size=3)
+        self._perception_rng = np.random.default_rng(int(seeds[0]))
+        spawn = self._spawn()
+        tr = spawn.traffic
+        frame = lane_frame(self.geometry, tr)
+        tr.lane = frame.nearest.copy()
+        n = tr.n
+        intentions = spawn.intentions
+        if intentions is None or len(intentions) != n:
+            intentions = np.full(n, KEEP, dtype=np.int64)
+        return World(geometry=self.geometry, traffic=tr, frame=frame,
+                     styles=np.asarray(spawn.styles), intentions=np.asarray(intentions),
+                     scenario=spawn.scenario, time=np.array(0.0), ticks=np.array(0),
+                     key=np.array(int(seeds[1]), dtype=np.uint64), progress=np.array(0.0))
 
     def _reset(self) -> None:
         self.geometry, road = self._build_road()
@@ -99,26 +123,34 @@ class EpsilonEnv(AbstractEnv):
         ys = np.array([ln.points[0, 1] for ln in self.geometry.lanes[: self.main_lanes_count]])
         self.road_width = float(ys.max() - ys.min() + widths[0])
         self.road_center_y = float(0.5 * (ys.max() + ys.min()))
-        seeds = self.np_random.integers(0, 2**63 - 1, size=3)
-        self._perception_rng = np.random.default_rng(int(seeds[0]))
-        self._event_rng = np.random.default_rng(int(seeds[1]))
-        self.events: list[dict] = []
-        self._spawn()
-        n = self.traffic.n
-        if not hasattr(self, "intentions") or len(self.intentions) != n:
-            self.intentions = np.full(n, KEEP, dtype=np.int64)
-        self._frame = lane_frame(self.geometry, self.traffic)
-        self.traffic.lane = self._frame.nearest.copy()
-        self._progress = 0.0
+        self._route = self.route()
+        self.world = self._new_world()
+        self.world.log = []
+        shape = self.world.batch_shape
+        self._stats = StepStats.empty(shape)
+        self._route_status = kernel.route_status(self.world, self._route, np.array(False))
         self._scene_cache = None
-        self._step_stats = self._empty_stats()
-        self._crashed_at_fault = False
         self._episode_over = False
+        self.action_type.reset_worlds(np.array(True))
         self.vehicle = self.road.mirror(0)
 
-    def _empty_stats(self) -> dict:
-        return {"jerks": [0.0], "lat_acc": [0.0], "ttc": np.inf, "collision": False,
-                "at_fault": False, "lane_change": False, "step_progress": 0.0}
+    # ---- the world's arrays ----------------------------------------------------------------
+    @property
+    def styles(self) -> np.ndarray:
+        return self.world.styles
+
+    @property
+    def intentions(self) -> np.ndarray:
+        return self.world.intentions
+
+    @property
+    def events(self) -> list[dict]:
+        """The episode's events (collisions, scenario events), oldest first."""
+        return self.world.log
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return ()
 
     @property
     def main_lanes_count(self) -> int:
@@ -126,7 +158,7 @@ class EpsilonEnv(AbstractEnv):
 
     @property
     def ego_lane(self) -> int:
-        return int(self._frame.nearest[0])
+        return int(self.world.frame.nearest[0])
 
     @property
     def reference_speed(self) -> float:
@@ -149,107 +181,52 @@ class EpsilonEnv(AbstractEnv):
     def _simulate(self, action=None) -> None:
         frames = int(round(self.config["simulation_frequency"] / self.config["policy_frequency"]))
         dt = 1.0 / self.config["simulation_frequency"]
-        tr = self.traffic
         if action is not None:
             self.action_type.act(action)
-        stats = self._empty_stats()
-        lane_before = self.ego_lane
-        x_before = float(tr.x[0])
-        frame = self._frame
-        for k in range(frames):
-            self.action_type.tick()
-            self._scenario_tick(dt)
-            a_prev, h_prev = float(tr.accel[0]), float(tr.heading[0])
-            gap, v_lead = leader_gap(tr, frame)
-            stats["ttc"] = min(stats["ttc"], time_to_collision(gap, float(tr.speed[0]), v_lead))
-            was_crashed = bool(tr.crashed[0])
-            res = sim.step(self.geometry, tr, dt, frame)
-            frame = lane_frame(self.geometry, tr)
-            if k > 0 or self.steps > 0:
-                stats["jerks"].append((float(tr.accel[0]) - a_prev) / dt)
-            stats["lat_acc"].append(float(tr.speed[0]) * (float(tr.heading[0]) - h_prev) / dt)
-            hit = int(res.ego_hit[()] if np.ndim(res.ego_hit) == 0 else res.ego_hit)
-            if hit >= 0 and not was_crashed:
-                stats["collision"] = True
-                stats["at_fault"] = ego_at_fault(tr, frame, hit)
-                self._crashed_at_fault = stats["at_fault"]
-                self.events.append({"type": "collision", "time": self.time, "other": hit,
-                                    "at_fault": stats["at_fault"]})
-            self.steps += 1
-            self._frame = frame
+        world = self.world
+        world.time = np.array(float(self.time))
+
+        def render_between(k: int) -> None:
             if k < frames - 1 and self.viewer is not None and self.enable_auto_render:
                 self._automatic_rendering()
+
+        self._stats = kernel.advance(world, frames, dt, self.action_type.tick,
+                                     self._scenario_tick, render_between)
+        self.steps = int(world.ticks)
         self.enable_auto_render = False
-        stats["lane_change"] = self.ego_lane != lane_before
-        stats["step_progress"] = float(tr.x[0]) - x_before
-        self._progress += stats["step_progress"]
-        self._step_stats = stats
+        self._route_status = kernel.route_status(world, self._route,
+                                                 kernel.truncated(world, self.config))
         self._scene_cache = None
 
     # ---- reward / termination / info ------------------------------------------------------
     @property
     def offroad(self) -> bool:
-        lane = self.ego_lane
-        on = bool(self._frame.on[0, lane])
-        return not on or abs(float(self._frame.d[0, lane])) > 0.5 * self.geometry.lanes[lane].width
+        return bool(kernel.offroad(self.world))
 
     def _rewards(self, action) -> dict[str, float]:
-        tr = self.traffic
-        lo, hi = self.config["reward_speed_range"]
-        v_fwd = float(tr.speed[0] * np.cos(tr.heading[0]))
-        lanes = self.main_lanes_count
-        return {
-            "collision_reward": float(tr.crashed[0]),
-            "high_speed_reward": float(np.clip((v_fwd - lo) / (hi - lo), 0.0, 1.0)),
-            "lane_change_reward": float(self._step_stats["lane_change"]),
-            "right_lane_reward": float(min(self.ego_lane, lanes - 1) / max(lanes - 1, 1)),
-            "offroad_reward": float(self.offroad),
-        }
+        terms = kernel.reward_terms(self.world, self._stats, self._route_status, self.config,
+                                    self.main_lanes_count)
+        return {k: float(v) for k, v in terms.items()}
 
     def _reward(self, action) -> float:
-        terms = self._rewards(action)
-        weights = {k: float(self.config[k]) for k in terms}
-        r = sum(weights[k] * v for k, v in terms.items())
-        if self.config["normalize_reward"]:
-            lo = sum(w for w in weights.values() if w < 0)
-            hi = sum(w for w in weights.values() if w > 0)
-            if hi > lo:
-                r = (r - lo) / (hi - lo)
-        return float(r)
+        terms = kernel.reward_terms(self.world, self._stats, self._route_status, self.config,
+                                    self.main_lanes_count)
+        return float(kernel.reward(terms, self.config))
 
     def _is_terminated(self) -> bool:
-        return bool(self.traffic.crashed[0]) or (self.config["offroad_terminal"] and self.offroad)
+        return bool(kernel.terminated(self.world, self._route_status, self.config))
 
     def _is_truncated(self) -> bool:
         return self.time >= self.config["duration"] - 1e-9
 
     def _info(self, obs, action=None) -> dict:
-        tr = self.traffic
-        st = self._step_stats
-        gap, _ = leader_gap(tr, self._frame)
-        v = float(tr.speed[0])
-        jerks = np.abs(np.asarray(st["jerks"]))
-        info = {
-            "time": float(self.time),
-            "speed": v,
-            "speed_limit": float(self.geometry.lanes[self.ego_lane].speed_limit),
-            "crashed": bool(tr.crashed[0]),
-            "collision": bool(st["collision"]),
-            "at_fault": bool(st["at_fault"]),
-            "offroad": bool(self.offroad),
-            "lane": self.ego_lane,
-            "lane_change": bool(st["lane_change"]),
-            "acceleration": float(tr.accel[0]),
-            "jerk": float(jerks.mean()),
-            "max_abs_jerk": float(jerks.max()),
-            "lateral_acceleration": float(np.max(np.abs(st["lat_acc"]))),
-            "min_ttc": float(st["ttc"]),
-            "time_headway": float(gap / v) if np.isfinite(gap) and v > 0.1 else float("inf"),
-            "progress": float(self._progress),
-            "step_progress": float(st["step_progress"]),
-            "action": action,
-            "rewards": self._rewards(action),
-        }
+        self.world.time = np.array(float(self.time))
+        values = kernel.infos(self.world, self._stats, self._route_status, self.config,
+                              self.main_lanes_count)
+        info = {k: np.asarray(v).item() for k, v in values.items()}
+        info["action"] = action
+        info["rewards"] = self._rewards(action)
+        info = {k: info[k] for k in INFO_KEYS}
         assert tuple(info) == INFO_KEYS
         return info
 
@@ -291,7 +268,7 @@ class EpsilonEnv(AbstractEnv):
                    else tr.speed[idx].copy()),
             length=np.asarray(tr.length)[idx].copy(), width=np.asarray(tr.width)[idx].copy(),
             position_std=pos_std, speed_std=spd_std, heading_std=hdg_std,
-            dt=1.0 / self.config["simulation_frequency"],
+            dt=1.0 / self.config["simulation_frequency"], route=self._route,
         )
         return self._scene_cache
 
@@ -306,20 +283,20 @@ class EpsilonEnv(AbstractEnv):
     def get_available_actions(self) -> list[int]:
         """The action indices available now, ascending. ``meta`` and ``DiscreteMetaAction``
         (as highway-env defines it): IDLE always, LANE_LEFT / LANE_RIGHT when that neighbour
-        lane exists, FASTER / SLOWER unless the target speed is the highest / lowest of
-        ``target_speeds``. ``semantic``: the lateral LEFT / RIGHT actions (all three
-        longitudinal ones) when that neighbour lane exists, KEEP always.
+        lane is beside the ego here (``actions.side_lanes``), FASTER / SLOWER unless the target
+        speed is the highest / lowest of ``target_speeds``. ``semantic``: the lateral LEFT /
+        RIGHT actions (all three longitudinal ones) when that neighbour lane is beside the ego,
+        KEEP always.
         ``NotImplementedError`` for the other action types."""
         at = self.action_type
-        lane = self.ego_lane
-        has_left = bool(self.geometry.left_ids[lane] >= 0)
-        has_right = bool(self.geometry.right_ids[lane] >= 0)
+        left, right = side_lanes(self)
+        has_left, has_right = bool(left >= 0), bool(right >= 0)
         if isinstance(at, SemanticAction):
             lateral = [KEEP] + [LEFT] * has_left + [RIGHT] * has_right
             return sorted(action_index(lat, lon) for lat in lateral for lon in range(3))
         if isinstance(at, MetaAction):
             speeds = at.target_speeds
-            current = at.target_speed if at.target_speed is not None else self.traffic.speed[0]
+            current = at.current_target_speed()
             idx = at.speed_index(float(current))
             labels = {"IDLE", *["LANE_LEFT"] * has_left, *["LANE_RIGHT"] * has_right,
                       *["FASTER"] * (idx < len(speeds) - 1), *["SLOWER"] * (idx > 0)}
@@ -337,8 +314,8 @@ class EpsilonEnv(AbstractEnv):
         tr = env.traffic
         far = np.hypot(tr.x - tr.x[0], tr.y - tr.y[0]) >= self.PERCEPTION_DISTANCE
         far[0] = False
-        tr.active = np.asarray(tr.active) & ~far
-        env._frame = lane_frame(env.geometry, tr)
+        tr.active[far] = False
+        env.world.refresh_frame()
         env._scene_cache = None
         return env
 

@@ -73,6 +73,8 @@ def default_config() -> dict:
         "lane_change_reward": -0.05,  # weight of the lane-changed-this-step term (0 or 1)
         "right_lane_reward": 0.0,  # weight of the lane term (lane id / (lanes - 1), 0..1)
         "offroad_reward": -1.0,  # weight of the off-road term (0 or 1)
+        "route_reward": 0.0,  # weight of the route-completed-this-step term (0 or 1)
+        "route_failure_reward": 0.0,  # weight of the route-failed-this-step term (0 or 1)
         "reward_speed_range": [20.0, 30.0],  # [m/s] forward speeds mapped to 0..1
         "normalize_reward": True,  # map the weighted sum linearly onto [0, 1]
         "offroad_terminal": True,  # terminate when the ego leaves the road
@@ -159,6 +161,8 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "lane_change_reward": _weight(),
     "right_lane_reward": _weight(),
     "offroad_reward": _weight(),
+    "route_reward": _weight(),
+    "route_failure_reward": _weight(),
     "reward_speed_range": _range(0, 100, "speed (m/s)"),
     "normalize_reward": _bool(),
     "offroad_terminal": _bool(),
@@ -171,6 +175,18 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "cut_in_max_speed_deficit": _num(0, 40),  # [m/s]
     "cut_in_drift": _interval(0, 10, "drift duration (s)"),
     "cut_in_drift_speed": _interval(0, 2, "lateral speed (m/s)"),
+    # route scenarios (Exit-v0, LaneDrop-v0, RampMerge-v0)
+    "truck_rate": _num(0, 1),  # share of the right lanes' vehicles that are trucks
+    "truck_length": _range(5, 30, "truck length (m)"),
+    "truck_speed": _interval(1, 40, "truck desired speed (m/s)"),
+    "assertive_rate": _num(0, 1),
+    "exit_distance": _interval(50, 5000, "distance (m)"),
+    "deceleration_length": _num(20, 1000),  # [m]
+    "exit_rate": _num(0, 1),
+    "closure_distance": _interval(50, 5000, "distance (m)"),
+    "start_in_closing_lane": _num(0, 1),  # probability
+    "ramp_distance": _interval(0, 5000, "distance (m)"),
+    "yield_rate": _num(0, 1),
     # highway-env rendering keys
     "screen_width": _num(1, 4096, integer=True),
     "screen_height": _num(1, 4096, integer=True),

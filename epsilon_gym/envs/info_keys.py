@@ -21,6 +21,12 @@ INFO_KEYS = (
                            # (inf: none)
     "progress",            # [m] distance travelled along the road since reset (cumulative)
     "step_progress",       # [m] distance travelled along the road during this step
+    "route_completed",     # bool: the ego reached a goal lane of its route (the episode
+                           # terminates: success); False without a route
+    "route_failed",        # bool: the route became unreachable (goal point passed in another
+                           # lane: terminates) or the episode timed out before it was completed
+    "distance_to_goal",    # [m] distance along x left to the route's end point (0 once
+                           # completed; inf without a route)
     "action",              # the action applied (as given)
     "rewards",             # dict of unweighted reward terms
 )

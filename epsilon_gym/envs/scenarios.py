@@ -1,16 +1,25 @@
-"""The four scenarios: Highway, CutIn, Merge and StopAndGo (docs/design/envs.md)."""
+"""The four scenarios: Highway, CutIn, Merge and StopAndGo (docs/design/envs.md).
+
+``_spawn`` returns one unbatched ``Spawn``; ``_scenario_tick`` is batch-generic (batch shape
+``()`` or ``(B,)``), masked array updates only, drawing from ``World.uniform``.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import IntEnum
 
 import numpy as np
 from highway_env.road.lane import LineType, SineLane, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
 from ..traffic.frenet import to_cartesian
+from ..traffic.neighbours import take_lane
 from ..traffic.road import Lane, RoadGeometry, straight_highway
 from ..traffic.state import KEEP, LEFT, RIGHT, make_traffic
 from .base import EpsilonEnv
 from .population import check_population_fits, spawn_population
+from .world import Spawn, World
 
 ROAD_LENGTH = 10000.0  # [m]
 
@@ -37,16 +46,49 @@ class HighwayScenarioEnv(EpsilonEnv):
         lane = self.config["initial_lane_id"]
         return int(self.np_random.integers(self.main_lanes_count)) if lane is None else int(lane)
 
-    def _spawn(self) -> None:
+    def _spawn(self) -> Spawn:
         cfg = self.config
         ego_lane = self._ego_lane_choice()
-        self.traffic, self.styles = spawn_population(
+        traffic, styles = spawn_population(
             self.np_random, self.geometry, list(range(self.main_lanes_count)),
             cfg["vehicles_count"], cfg["vehicles_density"], cfg["behind_fraction"],
             cfg["driver_styles"], ego_lane, self.EGO_X, float(cfg["ego_speed"]),
             float(cfg["ego_desired_speed"]),
         )
-        self.intentions = np.full(self.traffic.n, KEEP, dtype=np.int64)
+        return Spawn(traffic, styles, np.full(traffic.n, KEEP, dtype=np.int64))
+
+
+class Stream(IntEnum):
+    """The counter-based event streams (``World.uniform``) of the scenarios' random draws."""
+
+    CUT_IN_HAZARD = 1
+    DRIFT_DURATION = 2
+    DRIFT_SPEED = 3
+    BRAKE_HAZARD = 4
+    BRAKE_DECEL = 5
+    BRAKE_DURATION = 6
+
+
+@dataclass
+class CutInState:
+    """Per-vehicle cut-in state, shapes ``batch + (N,)`` (a zero / False slot is inert):
+    ``pending`` (carries a cut-in not yet tried), ``drifting`` / ``cutting`` (in the drift /
+    commit phase), ``drift_left`` [s] drift time left, ``drift_speed`` [m/s] signed lateral
+    drift speed (left-positive), ``drift_lane`` the ego lane the drift aims at."""
+
+    pending: np.ndarray
+    drifting: np.ndarray
+    cutting: np.ndarray
+    drift_left: np.ndarray
+    drift_speed: np.ndarray
+    drift_lane: np.ndarray
+
+    @classmethod
+    def fresh(cls, pending: np.ndarray) -> CutInState:
+        n = pending.shape[-1]
+        return cls(pending=pending.astype(bool), drifting=np.zeros(n, dtype=bool),
+                   cutting=np.zeros(n, dtype=bool), drift_left=np.zeros(n),
+                   drift_speed=np.zeros(n), drift_lane=np.zeros(n, dtype=np.int64))
 
 
 class CutInEnv(HighwayScenarioEnv):
@@ -70,97 +112,110 @@ class CutInEnv(HighwayScenarioEnv):
         })
         return cfg
 
-    def _spawn(self) -> None:
-        super()._spawn()
-        n = self.traffic.n
-        draw = self.np_random.random(n) < self.config["cut_in_rate"]
-        draw[0] = False
-        self._cut_in_pending = draw
-        self.intentions = np.full(n, KEEP, dtype=np.int64)
-        self._cutting = np.zeros(n, dtype=bool)
-        self._drift_left = np.full(n, -1.0)  # [s] drift time left, < 0 when not drifting
-        self._drift_speed = np.zeros(n)  # [m/s] signed lateral speed (left-positive)
-        self._drift_lane = np.full(n, -1, dtype=np.int64)  # the ego lane the drift aims at
+    def _spawn(self) -> Spawn:
+        spawn = super()._spawn()
+        pending = self.np_random.random(spawn.traffic.n) < self.config["cut_in_rate"]
+        pending[0] = False
+        return replace(spawn, scenario=CutInState.fresh(pending))
 
-    def _scenario_tick(self, dt: float) -> None:
-        tr, frame, cfg = self.traffic, self._frame, self.config
-        ego_lane = self.ego_lane
+    def _scenario_tick(self, world: World, dt: float) -> None:
+        tr, frame, cfg, sc = world.traffic, world.frame, self.config, world.scenario
+        g = world.geometry
         lane = frame.nearest
-        g = self.geometry
+        ego_lane = np.broadcast_to(world.ego_lane[..., None], lane.shape)
         # finished cut-ins: hand back to MOBIL
-        done = self._cutting & (lane == tr.target_lane)
+        done = sc.cutting & (lane == tr.target_lane)
         if np.any(done):
             tr.mobil[done] = True
             tr.lc_timer[done] = 5.0
             tr.lookahead_time[done] = 1.2
-            self.intentions[done] = KEEP
-            self._cutting[done] = False
-        ahead = frame.s[:, ego_lane] - frame.s[0, ego_lane] - 0.5 * (tr.length + tr.length[0])
-        self._drift(dt, ahead)
-        adjacent = (g.left_ids[lane] == ego_lane) | (g.right_ids[lane] == ego_lane)
+            world.intentions[done] = KEEP
+            sc.cutting[done] = False
+        s_ego_lane = take_lane(frame.s, ego_lane)
+        ahead = s_ego_lane - s_ego_lane[..., :1] - 0.5 * (tr.length + tr.length[..., :1])
+        self._drift(world, dt, ahead, ego_lane)
+        left = g.left_ids[lane] == ego_lane
         gap_lo, gap_hi = cfg["cut_in_gap"]
-        ready = (self._cut_in_pending & adjacent & (lane == tr.target_lane) & ~tr.crashed
-                 & (ahead > gap_lo) & (ahead < gap_hi)
-                 & (tr.speed > tr.speed[0] - cfg["cut_in_max_speed_deficit"]))
-        ready &= self._event_rng.random(tr.n) < cfg["cut_in_hazard"] * dt
-        for i in np.flatnonzero(ready):
-            self._cut_in_pending[i] = False
-            direction = LEFT if g.left_ids[lane[i]] == ego_lane else RIGHT
-            self.intentions[i] = direction
-            lo, hi = cfg["cut_in_drift"]
-            duration = float(self._event_rng.uniform(lo, hi)) if hi > 0 else 0.0
-            if duration > 0:
-                u_lo, u_hi = cfg["cut_in_drift_speed"]
-                self._drift_left[i] = duration
-                sign = 1 if direction == LEFT else -1
-                self._drift_speed[i] = sign * self._event_rng.uniform(u_lo, u_hi)
-                self._drift_lane[i] = ego_lane
-                self.traffic.mobil[i] = False
-                self.events.append({"type": "cut_in_drift", "time": float(self.time),
-                                    "vehicle": int(i), "gap": float(ahead[i]),
-                                    "duration": duration})
-            else:
-                self._commit(i, ego_lane, float(ahead[i]))
+        ready = (sc.pending & tr.active & (left | (g.right_ids[lane] == ego_lane))
+                 & (lane == tr.target_lane) & ~tr.crashed & (ahead > gap_lo) & (ahead < gap_hi)
+                 & (tr.speed > tr.speed[..., :1] - cfg["cut_in_max_speed_deficit"]))
+        if not np.any(ready):
+            return
+        ready &= world.uniform(Stream.CUT_IN_HAZARD) < cfg["cut_in_hazard"] * dt
+        if not np.any(ready):
+            return
+        sc.pending[ready] = False
+        world.intentions[ready] = np.where(left, LEFT, RIGHT)[ready]
+        lo, hi = cfg["cut_in_drift"]
+        duration = lo + (hi - lo) * world.uniform(Stream.DRIFT_DURATION) if hi > 0 else 0.0
+        drift = ready & (duration > 0)
+        if np.any(drift):
+            u_lo, u_hi = cfg["cut_in_drift_speed"]
+            speed = u_lo + (u_hi - u_lo) * world.uniform(Stream.DRIFT_SPEED)
+            sc.drifting[drift] = True
+            sc.drift_left[drift] = np.broadcast_to(duration, drift.shape)[drift]
+            sc.drift_speed[drift] = np.where(left, speed, -speed)[drift]
+            sc.drift_lane[drift] = ego_lane[drift]
+            tr.mobil[drift] = False
+            world.record("cut_in_drift", drift, gap=ahead, duration=duration)
+        self._commit(world, ready & ~drift, ego_lane, ahead)
 
-    def _drift(self, dt: float, ahead: np.ndarray) -> None:
+    def _drift(self, world: World, dt: float, ahead: np.ndarray, ego_lane: np.ndarray) -> None:
         """Advance the drifting drivers: heading control toward the drift's lateral speed,
         then commit (or give up) when the drift time is over."""
-        drifting = self._drift_left >= 0
+        sc = world.scenario
+        drifting = sc.drifting
         if not np.any(drifting):
             return
-        tr, frame, g = self.traffic, self._frame, self.geometry
-        idx = np.flatnonzero(drifting)
-        own = frame.nearest[idx]
-        d = frame.d[idx, own]
-        dpsi = frame.dpsi[idx, own]
-        u = self._drift_speed[idx]
+        tr, frame, g = world.traffic, world.frame, world.geometry
+        own = frame.nearest
+        d = take_lane(frame.d, own)
+        dpsi = take_lane(frame.dpsi, own)
         # stop drifting sideways once the body would reach the lane line
-        room = 0.5 * g.widths[own] - 0.5 * tr.width[idx] - np.abs(d)
-        u = np.where(room > 0.05, u, 0.0)
-        v = np.maximum(tr.speed[idx], 1.0)
+        room = 0.5 * g.widths[own] - 0.5 * tr.width - np.abs(d)
+        u = np.where(room > 0.05, sc.drift_speed, 0.0)
+        v = np.maximum(tr.speed, 1.0)
         psi_goal = np.arcsin(np.clip(u / v, -0.3, 0.3))
-        steer_left = np.arctan(tr.length[idx] * (psi_goal - dpsi) / (v * self.DRIFT_TAU))
-        tr.steer_cmd[idx] = -steer_left  # world frame (y down): positive turns toward +y
-        self._drift_left[idx] -= dt
-        for i in idx[self._drift_left[idx] < 0]:
-            tr.steer_cmd[i] = np.nan
-            if (self._drift_lane[i] == self.ego_lane and not tr.crashed[i]
-                    and 0.0 < ahead[i] < self.config["cut_in_gap"][1] + 10.0):
-                self._commit(i, int(self._drift_lane[i]), float(ahead[i]))
-            else:  # the ego is gone: give up, keep the lane
-                self.intentions[i] = KEEP
-                tr.mobil[i] = True
-                self.events.append({"type": "cut_in_abandoned", "time": float(self.time),
-                                    "vehicle": int(i)})
+        steer_left = np.arctan(tr.length * (psi_goal - dpsi) / (v * self.DRIFT_TAU))
+        # world frame (y down): positive turns toward +y
+        tr.steer_cmd[drifting] = -steer_left[drifting]
+        sc.drift_left[drifting] -= dt
+        over = drifting & (sc.drift_left < 0)
+        if not np.any(over):
+            return
+        sc.drifting[over] = False
+        tr.steer_cmd[over] = np.nan
+        commit = (over & (sc.drift_lane == ego_lane) & ~tr.crashed & (ahead > 0.0)
+                  & (ahead < self.config["cut_in_gap"][1] + 10.0))
+        give_up = over & ~commit  # the ego is gone: give up, keep the lane
+        world.intentions[give_up] = KEEP
+        tr.mobil[give_up] = True
+        world.record("cut_in_abandoned", give_up)
+        self._commit(world, commit, ego_lane, ahead)
 
-    def _commit(self, i: int, ego_lane: int, gap: float) -> None:
-        tr = self.traffic
-        self.events.append({"type": "cut_in", "time": float(self.time), "vehicle": int(i),
-                            "gap": gap})
-        tr.target_lane[i] = ego_lane
-        tr.mobil[i] = False
-        tr.lookahead_time[i] = self.COMMIT_LOOKAHEAD
-        self._cutting[i] = True
+    def _commit(self, world: World, mask: np.ndarray, ego_lane: np.ndarray,
+                gap: np.ndarray) -> None:
+        """The drivers in ``mask`` steer sharply into the ego's lane ``ego_lane`` (per
+        vehicle); ``gap`` [m] their bumper gap ahead of the ego."""
+        if not np.any(mask):
+            return
+        tr = world.traffic
+        world.record("cut_in", mask, gap=gap)
+        tr.target_lane[mask] = ego_lane[mask]
+        tr.mobil[mask] = False
+        tr.lookahead_time[mask] = self.COMMIT_LOOKAHEAD
+        world.scenario.cutting[mask] = True
+
+
+@dataclass
+class StopAndGoState:
+    """Per-vehicle braking-wave state, shapes ``batch + (N,)`` (a zero / False slot is inert):
+    ``wave_maker`` (brakes hard at random moments), ``brake_left`` [s] of the current hard
+    braking, ``cooldown`` [s] until the next one may start."""
+
+    wave_maker: np.ndarray
+    brake_left: np.ndarray
+    cooldown: np.ndarray
 
 
 class StopAndGoEnv(HighwayScenarioEnv):
@@ -170,6 +225,8 @@ class StopAndGoEnv(HighwayScenarioEnv):
 
     HAZARD = 0.1  # [1/s]
     COOLDOWN = 8.0  # [s]
+    DECEL = (4.0, 6.0)  # [m/s^2]
+    DURATION = (1.5, 3.0)  # [s]
 
     @classmethod
     def default_config(cls) -> dict:
@@ -178,31 +235,34 @@ class StopAndGoEnv(HighwayScenarioEnv):
                     "vehicles_density": 1.5})
         return cfg
 
-    def _spawn(self) -> None:
-        super()._spawn()
-        n = self.traffic.n
-        self._wave_maker = self.np_random.random(n) < self.config["braking_rate"]
-        self._wave_maker[0] = False
-        self._brake_left = np.zeros(n)
-        self._cooldown = self.np_random.uniform(0.0, self.COOLDOWN, n)
+    def _spawn(self) -> Spawn:
+        spawn = super()._spawn()
+        n = spawn.traffic.n
+        wave_maker = self.np_random.random(n) < self.config["braking_rate"]
+        wave_maker[0] = False
+        cooldown = self.np_random.uniform(0.0, self.COOLDOWN, n)
+        return replace(spawn, scenario=StopAndGoState(wave_maker, np.zeros(n), cooldown))
 
-    def _scenario_tick(self, dt: float) -> None:
-        tr = self.traffic
-        braking = self._brake_left > 0
-        self._brake_left = np.maximum(self._brake_left - dt, 0.0)
-        released = braking & (self._brake_left <= 0)
+    def _scenario_tick(self, world: World, dt: float) -> None:
+        tr, sc = world.traffic, world.scenario
+        braking = sc.brake_left > 0
+        sc.brake_left[...] = np.maximum(sc.brake_left - dt, 0.0)
+        released = braking & (sc.brake_left <= 0)
         tr.accel_cmd[released] = np.nan
-        self._cooldown = np.maximum(self._cooldown - dt, 0.0)
-        start = (self._wave_maker & ~braking & (self._cooldown <= 0) & (tr.speed > 10.0)
-                 & ~tr.crashed & (self._event_rng.random(tr.n) < self.HAZARD * dt))
-        if np.any(start):
-            k = int(start.sum())
-            tr.accel_cmd[start] = -self._event_rng.uniform(4.0, 6.0, k)
-            self._brake_left[start] = self._event_rng.uniform(1.5, 3.0, k)
-            self._cooldown[start] = self.COOLDOWN
-            for i in np.flatnonzero(start):
-                self.events.append({"type": "hard_brake", "time": float(self.time),
-                                    "vehicle": int(i), "decel": float(-tr.accel_cmd[i])})
+        sc.cooldown[...] = np.maximum(sc.cooldown - dt, 0.0)
+        start = (sc.wave_maker & ~braking & (sc.cooldown <= 0) & (tr.speed > 10.0)
+                 & ~tr.crashed & tr.active)
+        if not np.any(start):
+            return
+        start &= world.uniform(Stream.BRAKE_HAZARD) < self.HAZARD * dt
+        if not np.any(start):
+            return
+        (d_lo, d_hi), (t_lo, t_hi) = self.DECEL, self.DURATION
+        decel = d_lo + (d_hi - d_lo) * world.uniform(Stream.BRAKE_DECEL)
+        tr.accel_cmd[start] = -decel[start]
+        sc.brake_left[start] = (t_lo + (t_hi - t_lo) * world.uniform(Stream.BRAKE_DURATION))[start]
+        sc.cooldown[start] = self.COOLDOWN
+        world.record("hard_brake", start, decel=decel)
 
 
 class MergeEnv(HighwayScenarioEnv):
@@ -258,9 +318,9 @@ class MergeEnv(HighwayScenarioEnv):
         self.merge_end_x = x_end
         return geometry, road
 
-    def _spawn(self) -> None:
-        super()._spawn()
-        tr = self.traffic
+    def _spawn(self) -> Spawn:
+        spawn = super()._spawn()
+        tr = spawn.traffic
         ramp_id = self.main_lanes_count
         ramp = self.geometry.lanes[ramp_id]
         k = int(self.config["ramp_vehicles_count"])
@@ -271,7 +331,7 @@ class MergeEnv(HighwayScenarioEnv):
         x_start = self.MERGE_X - speed * arrival
         order = np.argsort(x_start)
         x_start = x_start[order]
-        for i in range(1, k):  # keep 15 m+ between ramp vehicles
+        for i in range(1, k):  # keep 15 m+ between ramp vehicles (spawn only, k is small)
             x_start[i] = max(x_start[i], x_start[i - 1] + 15.0 + rng.uniform(0, 10))
         s_on_ramp = np.interp(x_start, ramp.points[:, 0], ramp.s_cum)
         x, y, h = to_cartesian(ramp, s_on_ramp, 0.0)
@@ -282,7 +342,7 @@ class MergeEnv(HighwayScenarioEnv):
             # merging drivers take any safe gap (MOBIL threshold below any gain)
             lc_threshold=-10.0, lc_timer=0.5 * rng.integers(0, 2, k),
         )
-        self.traffic = tr.concat(add)
-        self.styles = np.concatenate([self.styles, np.full(k, 1)])
-        self.intentions = np.concatenate([np.full(tr.n, KEEP), np.full(k, LEFT)]).astype(np.int64)
         self.ramp_vehicles = np.arange(tr.n, tr.n + k)
+        return Spawn(
+            tr.concat(add), np.concatenate([spawn.styles, np.full(k, 1)]),
+            np.concatenate([np.full(tr.n, KEEP), np.full(k, LEFT)]).astype(np.int64))

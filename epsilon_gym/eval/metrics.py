@@ -2,8 +2,9 @@
 
 ``infos[0]`` is the reset info, ``infos[i]`` the info after step ``i`` (SI units); per-step
 quantities are weighted by the step's duration [s]. Score (nuPlan style, in [0, 1]):
-``no_collision * no_offroad * (5*progress + 5*ttc + 4*speed + 2*comfort) / 16``; each term's
-definition and its departures from nuPlan: docs/design/eval.md.
+``no_collision * no_offroad * no_route_failure * (5*progress + 5*ttc + 4*speed + 2*comfort) / 16``
+(with a route, ``progress`` is the route completion); each term's definition and its departures
+from nuPlan: docs/design/eval.md.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ MIN_LANE_CHANGE_DISTANCE = 1.0  # [m] progress floor when normalising lane chang
 # envs/info_keys.INFO_KEYS); an env whose info lacks one would be scored from defaults.
 SCORE_INFO_KEYS = ("time", "speed", "speed_limit", "collision", "offroad", "progress",
                    "acceleration", "lateral_acceleration", "max_abs_jerk", "min_ttc")
+# The route keys it also reads in an env with a route (without them: no route).
+ROUTE_INFO_KEYS = ("route_completed", "route_failed", "distance_to_goal")
+MIN_ROUTE_LENGTH = 0.1  # [m] floor of the route length when normalising route progress
 
 
 def _arr(steps: Sequence[dict], key: str, default: float = 0.0) -> np.ndarray:
@@ -38,14 +42,43 @@ def _finite(x: float) -> float:
 
 
 def driving_score(collision: bool, offroad: bool, progress: float, ttc: float,
-                  speed: float, comfort: float) -> float:
+                  speed: float, comfort: float, route_failed: bool = False) -> float:
     """The episode's driving score in [0, 1] from its multipliers and terms (module docstring)."""
-    if collision or offroad:
+    if collision or offroad or route_failed:
         return 0.0
     w = SCORE_WEIGHTS
     total = (w["progress"] * progress + w["ttc"] * ttc + w["speed"] * speed
              + w["comfort"] * comfort)
     return float(np.clip(total / sum(w.values()), 0.0, 1.0))
+
+
+def has_route(infos: Sequence[dict]) -> bool:
+    """Whether the episode has a route: a finite ``distance_to_goal`` at reset, or a step that
+    completed or failed one."""
+    d0 = float(infos[0].get("distance_to_goal", math.inf)) if infos else math.inf
+    return math.isfinite(d0) or any(s.get("route_completed") or s.get("route_failed")
+                                    for s in infos[1:])
+
+
+def route_metrics(infos: Sequence[dict]) -> dict[str, float | bool | None]:
+    """``route_completion`` / ``route_failure`` (bool: the route was completed / failed at some
+    step), ``route_length_m`` (distance to goal at reset [m]), ``distance_to_goal_m`` (at the
+    end [m]) and ``route_progress`` (share of the route length driven, in [0, 1]). All None
+    when the episode has no route."""
+    if not has_route(infos):
+        return dict.fromkeys(("route_completion", "route_failure", "route_length_m",
+                              "distance_to_goal_m", "route_progress"))
+    steps = infos[1:]
+    length = _finite(float(infos[0].get("distance_to_goal", math.nan)))
+    left = _finite(float(infos[-1].get("distance_to_goal", math.nan)))
+    driven = (length - left) / max(length, MIN_ROUTE_LENGTH)
+    return {
+        "route_completion": bool(any(s.get("route_completed") for s in steps)),
+        "route_failure": bool(any(s.get("route_failed") for s in steps)),
+        "route_length_m": length,
+        "distance_to_goal_m": left,
+        "route_progress": float(np.clip(np.nan_to_num(driven, nan=0.0), 0.0, 1.0)),
+    }
 
 
 def episode_metrics(infos: Sequence[dict], terminated: bool, truncated: bool,
@@ -66,7 +99,12 @@ def episode_metrics(infos: Sequence[dict], terminated: bool, truncated: bool,
     collision = bool(any(s.get("collision") for s in steps) or infos[-1].get("crashed", False))
     at_fault = bool(any(s.get("collision") and s.get("at_fault") for s in steps))
     offroad = bool(any(s.get("offroad") for s in steps))
-    success = bool(truncated and not terminated and not collision and not offroad)
+    route = route_metrics(infos)
+    if route["route_completion"] is None:
+        success = bool(truncated and not terminated and not collision and not offroad)
+    else:
+        success = bool(route["route_completion"] and not route["route_failure"]
+                       and not collision and not offroad)
 
     speed = _arr(steps, "speed")
     limit = _arr(steps, "speed_limit", default=float("nan"))
@@ -83,6 +121,8 @@ def episode_metrics(infos: Sequence[dict], terminated: bool, truncated: bool,
     # Score terms.
     reference = float(np.nansum(limit * dt)) if n else 0.0
     progress_term = min(1.0, max(progress, 0.1) / max(reference, 0.1))
+    if route["route_completion"] is not None:  # with a route: how much of it was driven
+        progress_term = 1.0 if route["route_completion"] else route["route_progress"]
     ttc_term = 1.0 if min_ttc >= TTC_BOUND else 0.0
     overspeed = np.maximum(0.0, np.nan_to_num(speed - limit, nan=0.0))
     speed_term = max(0.0, 1.0 - float(np.sum(w * overspeed)) / OVERSPEED_THRESHOLD) if n else 1.0
@@ -114,10 +154,12 @@ def episode_metrics(infos: Sequence[dict], terminated: bool, truncated: bool,
         "decision_latency_ms": _finite(float(np.median(lat_ms))) if lat_ms.size else float("nan"),
         "decision_latency_p95_ms": (_finite(float(np.percentile(lat_ms, 95)))
                                     if lat_ms.size else float("nan")),
+        **route,
         "score_progress": progress_term,
         "score_ttc": ttc_term,
         "score_speed": speed_term,
         "score_comfort": comfort_term,
         "driving_score": driving_score(collision, offroad, progress_term, ttc_term,
-                                       speed_term, comfort_term),
+                                       speed_term, comfort_term,
+                                       route_failed=bool(route["route_failure"])),
     }

@@ -1,6 +1,7 @@
 """PNG plots of a summary (matplotlib, Agg backend), written atomically into the output folder.
 
-* ``metrics_bars.png``: one panel per key metric, grouped bars (scenario x agent) with 95 % CIs.
+* ``metrics_bars.png``: one panel per key metric (route rates too when some episode has a
+  route), grouped bars (scenario x agent) with 95 % CIs.
 * ``speed_vs_safety.png``: mean speed against collision rate per agent and scenario, with CIs.
 """
 
@@ -18,6 +19,9 @@ BAR_METRICS = (
     ("mean_abs_jerk", "mean |jerk| [m/s^3]"), ("lane_changes_per_km", "lane changes per km"),
     ("min_ttc_s", "min TTC [s]"), ("decision_latency_ms", "decision latency [ms]"),
 )
+# Shown as well when some episode has a route.
+ROUTE_BAR_METRICS = (("route_completion_rate", "route completion rate"),
+                     ("route_failure_rate", "route failure rate"))
 
 
 def _short(env_id: str) -> str:
@@ -54,11 +58,14 @@ def write_plots(summary: dict, out_dir: str | Path) -> list[Path]:
     colors = {a: plt.get_cmap("tab10")(i % 10) for i, a in enumerate(agents)}
     paths = []
 
+    routed = any(r["metrics"].get(name, {}).get("mean") is not None for r in rows
+                 for name, _ in ROUTE_BAR_METRICS)
+    metrics = BAR_METRICS + (ROUTE_BAR_METRICS if routed else ())
     ncols = 2
-    nrows = (len(BAR_METRICS) + 1) // ncols
+    nrows = (len(metrics) + 1) // ncols
     fig, axes = plt.subplots(nrows, ncols, figsize=(6.0 * ncols, 2.6 * nrows), squeeze=False)
     width = 0.8 / max(1, len(agents))
-    for ax, (name, title) in zip(axes.flat, BAR_METRICS, strict=False):
+    for ax, (name, title) in zip(axes.flat, metrics, strict=False):
         for j, agent in enumerate(agents):
             xs, ys, errs = [], [], ([], [])
             for i, scen in enumerate(scenarios):
@@ -76,7 +83,7 @@ def write_plots(summary: dict, out_dir: str | Path) -> list[Path]:
         ax.set_xticks(range(len(scenarios)), labels, fontsize=8)
         ax.tick_params(axis="y", labelsize=8)
         ax.grid(axis="y", alpha=0.3)
-    for ax in list(axes.flat)[len(BAR_METRICS):]:
+    for ax in list(axes.flat)[len(metrics):]:
         ax.set_visible(False)
     handles, names = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, names, loc="upper center", ncol=min(6, len(agents)), fontsize=8,

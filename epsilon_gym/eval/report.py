@@ -2,7 +2,9 @@
 
 Recomputed from the stored episodes, sorted by seed, so a resumed run gives the same summary.
 Groups are (agent, env_id, config_hash): means with 95 % bootstrap CIs, the driving score's IQM,
-and an ``env_id: "all"`` row per agent (stratified bootstrap). See docs/design/eval.md.
+and an ``env_id: "all"`` row per agent (stratified bootstrap). Route rates count the episodes
+with a route only (a record without the field, e.g. an older one, has none). See
+docs/design/eval.md.
 """
 
 from __future__ import annotations
@@ -21,19 +23,24 @@ from .store import EpisodeStore, to_json_value
 
 ALL = "all"
 RATE_METRICS = {"success": "success_rate", "collision": "collision_rate",
-                "at_fault_collision": "at_fault_collision_rate", "offroad": "offroad_rate"}
+                "at_fault_collision": "at_fault_collision_rate", "offroad": "offroad_rate",
+                "route_completion": "route_completion_rate", "route_failure": "route_failure_rate"}
 VALUE_METRICS = (
     "driving_score", "progress_m", "mean_speed", "speed_limit_ratio", "time_below_min_speed_s",
     "mean_abs_jerk", "max_abs_jerk", "max_abs_lateral_acceleration", "lane_changes_per_km",
     "min_ttc_s", "headway_violation_frac", "decision_latency_ms", "decision_latency_p95_ms",
     "score_progress", "score_ttc", "score_speed", "score_comfort", "return", "duration_s",
+    "route_progress", "distance_to_goal_m",
 )
 TIMING_METRICS = ("decision_latency_ms", "decision_latency_p95_ms")
+ROUTE_COLUMNS = ("route_completion_rate", "route_failure_rate")
+_NONE = {"mean": None, "ci95": [None, None]}  # a metric a summary lacks
 # (summary metric, column title) in the leaderboards; the first is the ranking key.
 LEADERBOARD_COLUMNS = (
     ("driving_score", "Driving score"), ("driving_score_iqm", "Score IQM"),
     ("success_rate", "Success"), ("collision_rate", "Collision"),
     ("at_fault_collision_rate", "At-fault coll."), ("offroad_rate", "Off-road"),
+    ("route_completion_rate", "Route compl."), ("route_failure_rate", "Route fail."),
     ("mean_speed", "Speed [m/s]"), ("progress_m", "Progress [m]"),
     ("mean_abs_jerk", "Mean abs jerk [m/s^3]"), ("lane_changes_per_km", "Lane ch./km"),
     ("min_ttc_s", "Min TTC [s]"), ("decision_latency_ms", "Latency [ms]"),
@@ -117,19 +124,28 @@ def _tables(summary: dict) -> list[tuple[str, list[dict]]]:
     return tables
 
 
+def _columns(rows: list[dict]) -> list[tuple[str, str]]:
+    """``LEADERBOARD_COLUMNS`` less the route columns when no row has a route episode."""
+    routed = any(r["metrics"].get(name, {}).get("mean") is not None for r in rows
+                 for name in ROUTE_COLUMNS)
+    return [c for c in LEADERBOARD_COLUMNS if routed or c[0] not in ROUTE_COLUMNS]
+
+
 def leaderboard_markdown(summary: dict) -> str:
-    """Markdown tables: agents ranked by mean driving score; each cell ``mean [lo, hi]``."""
+    """Markdown tables: agents ranked by mean driving score; each cell ``mean [lo, hi]``. The
+    route columns appear in the tables that have episodes with a route."""
     lines = ["# Leaderboard", "",
              "Agents ranked by mean driving score (see `epsilon_gym.eval.metrics`). Each cell: "
-             "mean [95 % bootstrap CI]. Rates are fractions of episodes.", ""]
+             "mean [95 % bootstrap CI]. Rates are fractions of episodes (route rates: of the "
+             "episodes with a route).", ""]
     for title, rows in _tables(summary):
+        columns = _columns(rows)
         lines += [f"## {title}", "",
-                  "| Rank | Agent | " + " | ".join(t for _, t in LEADERBOARD_COLUMNS)
-                  + " | Episodes |",
-                  "|---:|---|" + "---:|" * (len(LEADERBOARD_COLUMNS) + 1)]
+                  "| Rank | Agent | " + " | ".join(t for _, t in columns) + " | Episodes |",
+                  "|---:|---|" + "---:|" * (len(columns) + 1)]
         for rank, r in enumerate(rows, 1):
             cells = []
-            for name, _ in LEADERBOARD_COLUMNS:
+            for name, _ in columns:
                 m = r["metrics"][name]
                 cells.append(f"{_fmt(m['mean'])} [{_fmt(m['ci95'][0])}, {_fmt(m['ci95'][1])}]")
             lines.append(f"| {rank} | {r['agent']} | " + " | ".join(cells)
@@ -150,7 +166,7 @@ def leaderboard_csv(summary: dict) -> str:
         for rank, r in enumerate(rows, 1):
             row = [r["env_id"], rank, r["agent"], r["config_hash"], r["episodes"]]
             for name, _ in LEADERBOARD_COLUMNS:
-                m = r["metrics"][name]
+                m = r["metrics"].get(name, _NONE)
                 row += ["" if v is None else repr(float(v)) for v in (m["mean"], *m["ci95"])]
             writer.writerow(row)
     return buf.getvalue()

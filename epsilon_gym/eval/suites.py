@@ -3,7 +3,8 @@
 A suite file: ``{"name", "description", "scenarios": [{"env_id", "seeds", "config"}]}`` where
 ``seeds`` uses the CLI syntax (``"1000-1049"``, ``"3,7,9"``, ``"0-4,10"``) and ``config``
 overrides the env's defaults. ``dev`` is small and public (50 seeds per scenario), ``test`` is
-larger with seeds disjoint from ``dev``, ``smoke`` is a seconds-long sanity check.
+larger with seeds disjoint from ``dev``, ``smoke`` is a seconds-long sanity check;
+``hard-dev`` / ``hard-test`` are the same for the route scenarios (Exit, LaneDrop, RampMerge).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .metrics import SCORE_INFO_KEYS
+from .metrics import ROUTE_INFO_KEYS, SCORE_INFO_KEYS
 
 
 def check_agents(names: Sequence[str]) -> None:
@@ -45,14 +45,26 @@ def check_envs(env_ids: Sequence[str]) -> None:
         check_env_id(env_id)
 
 
-def missing_score_keys(info: dict) -> list[str]:
-    """The ``SCORE_INFO_KEYS`` that ``info`` lacks, in that order."""
-    return [k for k in SCORE_INFO_KEYS if k not in info]
+def missing_score_keys(info: dict, route: bool | None = None) -> list[str]:
+    """The ``SCORE_INFO_KEYS`` that ``info`` lacks, then (for an env with a route) the
+    ``ROUTE_INFO_KEYS`` it lacks. ``route=None``: the env has a route if ``info`` has any route
+    key."""
+    if route is None:
+        route = any(k in info for k in ROUTE_INFO_KEYS)
+    keys = SCORE_INFO_KEYS + (ROUTE_INFO_KEYS if route else ())
+    return [k for k in keys if k not in info]
+
+
+def env_has_route(env) -> bool:
+    """Whether ``env`` (after reset) gives its ego a route: its ``perceive()`` scene has one."""
+    perceive = getattr(env.unwrapped, "perceive", None)
+    return callable(perceive) and getattr(perceive(), "route", None) is not None
 
 
 def check_score_info(scenarios: Sequence[tuple[str, Sequence[int], dict]]) -> None:
     """Reset one env per env id (its first scenario's config and first seed); ``ValueError``
-    naming the missing keys if its info cannot give a driving score."""
+    naming the missing keys if its info cannot give a driving score (an env with a route, see
+    ``env_has_route``, or whose info has a route key, needs all of ``ROUTE_INFO_KEYS``)."""
     from ..agents.episode import make_env
 
     checked: set[str] = set()
@@ -63,9 +75,10 @@ def check_score_info(scenarios: Sequence[tuple[str, Sequence[int], dict]]) -> No
         env = make_env(env_id, config)
         try:
             _, info = env.reset(seed=int(seeds[0]) if len(seeds) else None)
+            route = env_has_route(env) or None
         finally:
             env.close()
-        missing = missing_score_keys(info)
+        missing = missing_score_keys(info, route)
         if missing:
             raise ValueError(f"env {env_id!r} cannot be scored: its info lacks the key(s) "
                              f"{', '.join(missing)} that the driving score needs (an env to "

@@ -24,6 +24,7 @@ from .control.tracker import TrackerConfig, TrackingDiagnostics, TrajectoryTrack
 from .decision import Decision
 from .eudm import cfb
 from .eudm.perception import perceive
+from .route import route_lanes
 from .ssc.planner import SscConfig, SscPlanner, SscResult, lane_keeping_decision
 
 
@@ -303,15 +304,26 @@ class EpsilonPipeline:
 
     def _commit_lane_change(self, scene: Scene, decision: Decision) -> tuple[Decision, bool]:
         """For ``lc_hold`` s after the ego entered a new lane, a decision to change straight
-        back is replaced by lane keeping (SSC still checks it against every vehicle). Returns
-        (decision, whether it was replaced)."""
+        back is replaced by lane keeping (SSC still checks it against every vehicle), unless
+        that lane is closer to the route's goal (``Scene.route``: the commitment never holds
+        the ego away from its goal). Returns (decision, whether it was replaced)."""
         lane, now = scene.ego.lane, scene.time
         if self._lane is not None and lane != self._lane:
             self._came_from, self._entered = self._lane, now
         self._lane = lane
         if (self._came_from is not None and now - self._entered < self.config.lc_hold
-                and decision.target_lane == self._came_from and lane != self._came_from):
+                and decision.target_lane == self._came_from and lane != self._came_from
+                and not self._toward_goal(scene, decision.target_lane)):
             lk = lane_keeping_decision(scene, decision)
             if lk is not None:
                 return lk, True
         return decision, False
+
+    @staticmethod
+    def _toward_goal(scene: Scene, target: int) -> bool:
+        """Whether lane ``target`` takes fewer lane changes to the route's goal than the ego's
+        lane (False without a route)."""
+        if scene.route is None or not 0 <= target < len(scene.road):
+            return False
+        changes = route_lanes(scene.route, scene.road).changes
+        return bool(changes[target] < changes[scene.ego.lane])

@@ -22,6 +22,7 @@ from .eudm.key_vehicles import key_world, planning_road, select_key_vehicles
 from .eudm.outcome import build_decision, evaluation, lateral_for_target, scenario_list
 from .eudm.perception import Tracker, perceive
 from .eudm.rollout import EgoPlan, plan_lanes, simulate
+from .route import lane_change_open, route_lanes, settles_before_end
 
 HORIZON = 4.0  # [s] one layer
 N_INTERVALS = 4  # cost evaluated on 1 s intervals
@@ -42,14 +43,20 @@ class MpdmPlanner(BehaviourPlanner):
         self._roads.clear()
 
     def _policies(self, scene: Scene) -> EgoPlan:
-        """LK and the available lane changes, or continue / cancel an ongoing change."""
+        """LK and the available lane changes (a lane beside that is open at the ego's x, see
+        ``route.lane_change_open``, and with a route ``route.settles_before_end``), or continue
+        / cancel an ongoing change."""
         road = scene.road
         e = scene.ego
         if e.target_lane != e.lane:
             lats = [lateral_for_target(e.target_lane, e.lane, road), KEEP]
         else:
-            lats = [KEEP] + [a for a, ok in ((LEFT, road.left_ids[e.lane] >= 0),
-                                             (RIGHT, road.right_ids[e.lane] >= 0)) if ok]
+            route = route_lanes(scene.route, road) if scene.route is not None else None
+            sides = ((LEFT, road.left_ids[e.lane]), (RIGHT, road.right_ids[e.lane]))
+            lats = [KEEP] + [a for a, side in sides
+                             if side >= 0 and lane_change_open(road, e.lane, side, e.x)
+                             and (route is None
+                                  or settles_before_end(route, e.lane, side, e.x, e.speed))]
         lat = np.repeat(np.array(lats, dtype=np.int64)[:, None], N_INTERVALS, axis=1)
         lon = np.full(len(lats), ACCELERATE, dtype=np.int64)
         anchor, target = plan_lanes(lat, e.lane, road)
@@ -78,7 +85,8 @@ class MpdmPlanner(BehaviourPlanner):
                       c.agents.lc_lookahead_time)
         direction = plan.lat[:, 0]
         cancel = (e.target_lane != e.lane) & (plan.lat[:, 0] == KEEP)
-        costs = evaluate(ro, durations, v_ref, direction, cancel, c)
+        route = route_lanes(scene.route, road) if scene.route is not None else None
+        costs = evaluate(ro, durations, v_ref, direction, cancel, c, route, plan.target.T)
         key_ids = scene.ids[key]
         ev = evaluation(plan, ro, costs, costs.total, np.ones(1),
                         [LAT_NAMES[a] for a in plan.lat[:, 0]], key_ids)

@@ -18,7 +18,7 @@ def bicycle_step(x, y, heading, speed, accel, steer, length, dt):
     heading' = v sin(beta) / (length/2); v' = accel. Speed is kept in [0, MAX_SPEED].
     Returns (x, y, heading, speed).
     """
-    steer = np.clip(steer, -MAX_STEER, MAX_STEER)
+    steer = np.minimum(np.maximum(steer, -MAX_STEER), MAX_STEER)  # = clip (nonzero bounds)
     beta = np.arctan(0.5 * np.tan(steer))
     hb = heading + beta
     x = x + speed * np.cos(hb) * dt

@@ -25,3 +25,10 @@ STYLE_NAMES = tuple(STYLES)
 # What the planner assumes about a driver it cannot identify (EPSILON's `sim.agent` IDM block
 # with the "normal" style's T and s0; docs/design/traffic.md).
 PLANNER_DEFAULT_AGENT = dict(a=2.0, b=1.67, T=1.0, s0=2.0, delta=4.0, lookahead_time=1.5)
+
+# Overrides on a drawn style for the route scenarios' heavy vehicles (lengths and desired speeds
+# are drawn per scenario) and assertive drivers (no courtesy, short headway; docs/design/envs.md).
+TRUCK = dict(width=2.5, a=1.0, b=2.0, T=1.5, s0=3.0, politeness=0.5, lc_threshold=1.0,
+             b_safe=1.5, lookahead_time=2.0)
+ASSERTIVE = dict(T=0.8, s0=1.5, politeness=0.0, lc_threshold=0.0, b_safe=3.0)
+ASSERTIVE_STYLE = "aggressive"  # the style an assertive driver is reported as (oracle only)

@@ -66,8 +66,7 @@ def lane_heading(lane: Lane, s) -> np.ndarray:
     """World heading [rad] of the lane centre line at arc length s."""
     s = np.asarray(s, dtype=float)
     if lane.is_straight:
-        u = lane.seg_dir[0]
-        return np.full(s.shape, np.arctan2(u[1], u[0]))
+        return np.full(s.shape, lane.heading0)
     k = np.clip(np.searchsorted(lane.s_cum, s, side="right") - 1, 0, len(lane.seg_len) - 1)
     u = lane.seg_dir[k]
     return np.arctan2(u[..., 1], u[..., 0])
@@ -78,10 +77,32 @@ def lane_curvature(lane: Lane, s) -> np.ndarray:
     s = np.asarray(s, dtype=float)
     if lane.is_straight or len(lane.seg_len) < 2:
         return np.zeros(s.shape)
-    h = np.unwrap(np.arctan2(lane.seg_dir[:, 1], lane.seg_dir[:, 0]))
-    mid = lane.s_cum[:-1] + 0.5 * lane.seg_len
-    kappa_world = np.gradient(h, mid)  # positive toward +y (clockwise on screen)
-    return -np.interp(s, mid, kappa_world)
+    return -np.interp(s, lane.kappa_s, lane.kappa_world)
+
+
+def frenet_on_lanes(lanes: tuple[Lane, ...], x, y,
+                    heading) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every point on every lane: ``s``, ``d`` [m], heading offset ``dpsi`` [rad] (both
+    left-positive) and lane curvature ``kappa`` [1/m] at s, shapes ``x.shape + (L,)``; the
+    straight lanes are converted together, each as ``to_frenet`` / ``lane_heading`` would."""
+    x, y, heading = (np.asarray(v, dtype=float) for v in (x, y, heading))
+    shape = x.shape + (len(lanes),)
+    s, d, dpsi, kappa = np.empty(shape), np.empty(shape), np.empty(shape), np.zeros(shape)
+    straight = [k for k, ln in enumerate(lanes) if ln.is_straight]
+    if straight:
+        p0 = np.array([lanes[k].points[0] for k in straight])
+        u = np.array([lanes[k].seg_dir[0] for k in straight])
+        rx, ry = x[..., None] - p0[:, 0], y[..., None] - p0[:, 1]
+        s[..., straight] = rx * u[:, 0] + ry * u[:, 1]
+        d[..., straight] = -(ry * u[:, 0] - rx * u[:, 1])
+        dpsi[..., straight] = -(heading[..., None] - np.array([lanes[k].heading0
+                                                               for k in straight]))
+    for k, ln in enumerate(lanes):
+        if not ln.is_straight:
+            s[..., k], d[..., k] = to_frenet(ln, x, y)
+            dpsi[..., k] = -(heading - lane_heading(ln, s[..., k]))
+            kappa[..., k] = lane_curvature(ln, s[..., k])
+    return s, d, dpsi, kappa
 
 
 def to_cartesian(lane: Lane, s, d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .frenet import lane_curvature, lane_heading, to_frenet
+from .frenet import frenet_on_lanes
 from .road import RoadGeometry
 from .state import Traffic
 
@@ -34,20 +34,59 @@ class LaneFrame:
     leader: np.ndarray
     follower: np.ndarray
     nearest: np.ndarray
+    parallel: bool = False  # all lanes straight along +x: kappa is 0, dpsi is -heading on each
 
 
-def _scan(occ_sorted: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """For each sorted position: the next member strictly after it and the previous strictly
-    before it (positions; n / -1 when none)."""
-    pos = np.arange(n)
+def _neighbours_by_lane(s: np.ndarray, occ: np.ndarray,
+                        one_order: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Leader and follower on every lane, ``batch + (N, L)`` in and out (see
+    ``sorted_neighbours``). ``one_order``: s orders the vehicles alike on every lane (parallel
+    lanes with one start), so one sort serves all lanes.
+
+    Position-major running min / max over codes ``(k << bits) + vehicle + 1`` of the members at
+    sorted positions k: the code of the next member ahead (behind) carries its index in its low
+    bits, 0 there meaning none."""
+    n, lanes = s.shape[-2:]
+    rows = s.size // (n * lanes)
+    if one_order:  # (N, rows, 1): sorted position k of every batch row
+        order = np.argsort(s[..., 0].reshape(rows, n), axis=-1, kind="stable").T[..., None]
+    else:  # (N, rows, L)
+        order = np.argsort(s.reshape(rows, n, lanes), axis=1, kind="stable").transpose(1, 0, 2)
+    # flat index of (sorted position k, row, lane) in the batch + (N, L) layout
+    cell = (order + _offsets((rows,), n)) * lanes + _lane_ids(lanes)
+    occ_sorted = occ.reshape(-1)[cell]
+    bits = int(n + 1).bit_length()
+    code = _position_codes(n, bits) + (order + 1)  # (N, rows, 1 or L)
     nxt = np.empty(occ_sorted.shape, dtype=np.int64)
     prv = np.empty(occ_sorted.shape, dtype=np.int64)
-    nxt[..., -1] = n
-    prv[..., 0] = -1
-    after = np.where(occ_sorted, pos, n)[..., :0:-1]  # reversed, without position 0
-    nxt[..., :-1] = np.minimum.accumulate(after, axis=-1)[..., ::-1]
-    prv[..., 1:] = np.maximum.accumulate(np.where(occ_sorted, pos, -1)[..., :-1], axis=-1)
-    return nxt, prv
+    nxt[-1] = 0
+    prv[0] = 0
+    # strictly ahead: running min from the front over positions k+1.., reversed
+    np.minimum.accumulate(np.where(occ_sorted[:0:-1], code[:0:-1], n << bits), axis=0,
+                          out=nxt[-2::-1])
+    np.maximum.accumulate(np.where(occ_sorted[:-1], code[:-1], 0), axis=0, out=prv[1:])
+    mask = (1 << bits) - 1
+    leader = np.empty(s.size, dtype=np.int64)
+    follower = np.empty(s.size, dtype=np.int64)
+    leader[cell] = (nxt & mask) - 1
+    follower[cell] = (prv & mask) - 1
+    return leader.reshape(s.shape), follower.reshape(s.shape)
+
+
+@lru_cache(maxsize=64)
+def _position_codes(n: int, bits: int) -> np.ndarray:
+    """``arange(n) << bits`` shaped (n, 1, 1) (read-only, cached)."""
+    codes = (np.arange(n, dtype=np.int64) << bits).reshape(n, 1, 1)
+    codes.flags.writeable = False
+    return codes
+
+
+@lru_cache(maxsize=64)
+def _lane_ids(lanes: int) -> np.ndarray:
+    """``arange(lanes)`` (read-only, cached)."""
+    ids = np.arange(lanes)
+    ids.flags.writeable = False
+    return ids
 
 
 def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -57,46 +96,29 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
     or not) returns the index of the nearest member strictly ahead / behind in sorted order, -1
     if none. O(N log N) per lane: one sort and two running min/max scans.
     """
-    shape = s.shape
-    n = shape[-1]
-    s2 = s.reshape(-1, n)  # every batch row and lane as one row of a 2-D problem
-    order = np.argsort(s2, axis=-1, kind="stable")
-    rows = np.arange(s2.shape[0])[:, None]
-    occ_sorted = occ.reshape(-1, n)[rows, order]
-    nxt, prv = _scan(occ_sorted, n)
-    lead_sorted = np.where(nxt < n, order[rows, np.minimum(nxt, n - 1)], -1)
-    foll_sorted = np.where(prv >= 0, order[rows, np.maximum(prv, 0)], -1)
-    leader = np.empty_like(lead_sorted)
-    follower = np.empty_like(foll_sorted)
-    leader[rows, order] = lead_sorted
-    follower[rows, order] = foll_sorted
-    return leader.reshape(shape), follower.reshape(shape)
+    lead, foll = _neighbours_by_lane(s[..., None], occ[..., None], True)
+    return lead[..., 0], foll[..., 0]
 
 
 def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
     """Project every vehicle on every lane and find its neighbours there."""
     half_w = 0.5 * np.asarray(tr.width)[..., None]
+    x = tr.x[..., None]
     if road.parallel_x:  # all lanes straight along +x: one fused computation for every lane
-        s = tr.x[..., None] - road._x0
+        s = x - road._x0
         d = road._y0 - tr.y[..., None]
-        dpsi = np.broadcast_to(-tr.heading[..., None], s.shape)
+        dpsi = np.empty(s.shape)
+        dpsi[...] = -tr.heading[..., None]
         kappa = np.zeros(s.shape)
     else:
-        parts = [to_frenet(lane, tr.x, tr.y) for lane in road.lanes]
-        s = np.stack([p[0] for p in parts], axis=-1)
-        d = np.stack([p[1] for p in parts], axis=-1)
-        pairs = list(zip(road.lanes, parts, strict=True))
-        dpsi = np.stack([-(tr.heading - lane_heading(ln, p[0])) for ln, p in pairs], axis=-1)
-        kappa = np.stack([lane_curvature(ln, p[0]) for ln, p in pairs], axis=-1)
-    x = tr.x[..., None]
-    on = ((x >= road._x0 - 1.0) & (x <= road._x1 + np.where(road._ends, 0.0, 1.0))
-          & tr.active[..., None])
-    occ = on & (np.abs(d) < 0.5 * road._w + half_w - OVERLAP_MIN)
-    # neighbours on every lane at once: lanes become a batch axis
-    lead, foll = sorted_neighbours(np.swapaxes(s, -1, -2), np.swapaxes(occ, -1, -2))
-    nearest = np.argmin(np.where(on, np.abs(d), np.inf), axis=-1)
-    return LaneFrame(s, d, dpsi, kappa, occ, on, np.swapaxes(lead, -1, -2),
-                     np.swapaxes(foll, -1, -2), nearest)
+        s, d, dpsi, kappa = frenet_on_lanes(road.lanes, tr.x, tr.y, tr.heading)
+    on = (x >= road._on_lo) & (x <= road._on_hi) & tr.active[..., None]
+    abs_d = np.abs(d)
+    occ = on & (abs_d < road._half_w + half_w - OVERLAP_MIN)
+    lead, foll = _neighbours_by_lane(s, occ, road._one_order)
+    nearest = np.argmin(np.where(on, abs_d, np.inf), axis=-1)
+    return LaneFrame(s, d, dpsi, kappa, occ, on, lead, foll, nearest,
+                     parallel=road.parallel_x)
 
 
 @lru_cache(maxsize=256)
@@ -118,24 +140,11 @@ def gather_last(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return a.reshape(-1)[idx + _offsets(a.shape[:-1], a.shape[-1])]
 
 
-def gather_rows(table: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """``table[..., idx[..., i], :]``: rows of a (…, N, K) table picked per batch (idx (…, M))."""
-    if table.ndim == 2:
-        return table[idx]
-    if idx.shape[:-1] != table.shape[:-2]:
-        return np.take_along_axis(table, idx[..., None], axis=-2)
-    k = table.shape[-1]
-    return table.reshape(-1, k)[idx + _offsets(table.shape[:-2], table.shape[-2])]
-
-
 def take_lane(a: np.ndarray, lane: np.ndarray) -> np.ndarray:
     """``a[..., i, lane[..., i]]``: pick per vehicle one lane's entry of a (…, N, L) array."""
-    if a.ndim == 2:  # unbatched fast path
-        return a[np.arange(a.shape[0]), lane]
-    n, lanes = a.shape[-2:]
     if lane.shape != a.shape[:-1]:
         return np.take_along_axis(a, lane[..., None], axis=-1)[..., 0]
-    return gather_last(a.reshape(a.shape[:-2] + (n * lanes,)), lane + _offsets((n,), lanes)[:, 0])
+    return a.reshape(-1)[lane + _offsets(lane.shape, a.shape[-1])[..., 0]]
 
 
 def take_vehicle(a: np.ndarray, idx: np.ndarray, fill: float = 0.0) -> np.ndarray:

@@ -33,6 +33,9 @@ class Lane:
     s_cum: np.ndarray = field(init=False, repr=False)
     seg_dir: np.ndarray = field(init=False, repr=False)
     seg_len: np.ndarray = field(init=False, repr=False)
+    heading0: float = field(init=False, repr=False)  # [rad] world heading of segment 0
+    kappa_s: np.ndarray = field(init=False, repr=False)  # segment mid arc lengths [m]
+    kappa_world: np.ndarray = field(init=False, repr=False)  # [1/m] curvature there, +y-positive
 
     def __post_init__(self) -> None:
         pts = np.asarray(self.points, dtype=float)
@@ -46,6 +49,14 @@ class Lane:
         object.__setattr__(self, "seg_len", seg_len)
         object.__setattr__(self, "seg_dir", seg / seg_len[:, None])
         object.__setattr__(self, "s_cum", np.concatenate([[0.0], np.cumsum(seg_len)]))
+        u = self.seg_dir
+        object.__setattr__(self, "heading0", np.arctan2(u[0, 1], u[0, 0]))
+        mid = self.s_cum[:-1] + 0.5 * seg_len
+        kappa = np.zeros(len(seg_len))
+        if len(seg_len) >= 2:  # heading change per arc length between segment midpoints
+            kappa = np.gradient(np.unwrap(np.arctan2(u[:, 1], u[:, 0])), mid)
+        object.__setattr__(self, "kappa_s", mid)
+        object.__setattr__(self, "kappa_world", kappa)
 
     @property
     def length(self) -> float:
@@ -61,9 +72,17 @@ class Lane:
         return float(self.points[0, 0]), float(self.points[-1, 0])
 
 
+def _frozen(values, dtype=float) -> np.ndarray:
+    a = np.array(values, dtype=dtype)
+    a.flags.writeable = False
+    return a
+
+
 @dataclass(frozen=True)
 class RoadGeometry:
-    """All lanes of a scenario; lane ``i`` is ``lanes[i]``."""
+    """All lanes of a scenario; lane ``i`` is ``lanes[i]``. The per-lane arrays (``widths``,
+    ``speed_limits``, ``left_ids``, ``right_ids``, ``lengths``, ``ends``) are built once and
+    read-only."""
 
     lanes: tuple[Lane, ...]
     parallel_x: bool = field(init=False, default=False)  # all lanes straight along +x
@@ -75,28 +94,55 @@ class RoadGeometry:
         lanes = self.lanes
         parallel = all(ln.is_straight and abs(ln.seg_dir[0, 1]) < 1e-12 and ln.seg_dir[0, 0] > 0
                        for ln in lanes)
+        ends = _frozen([ln.ends for ln in lanes], bool)
+        x0 = _frozen([ln.points[0, 0] for ln in lanes])
+        x1 = _frozen([ln.points[-1, 0] for ln in lanes])
+        w = _frozen([ln.width for ln in lanes])
+        arrays = dict(
+            _x0=x0, _x1=x1, _y0=_frozen([ln.points[0, 1] for ln in lanes]), _w=w, _ends=ends,
+            # lane extent along x that counts as "on" the lane, and half widths (lane_frame)
+            _on_lo=_frozen(x0 - 1.0), _on_hi=_frozen(x1 + np.where(ends, 0.0, 1.0)),
+            _half_w=_frozen(0.5 * w),
+            _speed_limits=_frozen([ln.speed_limit for ln in lanes]),
+            _left_ids=_frozen([ln.left for ln in lanes], np.int64),
+            _right_ids=_frozen([ln.right for ln in lanes], np.int64),
+            _lengths=_frozen([ln.length for ln in lanes]),
+        )
+        for k, v in arrays.items():
+            object.__setattr__(self, k, v)
         object.__setattr__(self, "parallel_x", parallel)
-        object.__setattr__(self, "_x0", np.array([ln.points[0, 0] for ln in lanes]))
-        object.__setattr__(self, "_x1", np.array([ln.points[-1, 0] for ln in lanes]))
-        object.__setattr__(self, "_y0", np.array([ln.points[0, 1] for ln in lanes]))
-        object.__setattr__(self, "_w", np.array([ln.width for ln in lanes]))
-        object.__setattr__(self, "_ends", np.array([ln.ends for ln in lanes]))
+        # parallel lanes starting at one x: every lane orders vehicles alike (one sort)
+        object.__setattr__(self, "_one_order", parallel and bool(np.all(x0 == x0[0])))
 
     @property
     def speed_limits(self) -> np.ndarray:
-        return np.array([ln.speed_limit for ln in self.lanes])
+        """(L,) [m/s]"""
+        return self._speed_limits
 
     @property
     def widths(self) -> np.ndarray:
-        return np.array([ln.width for ln in self.lanes])
+        """(L,) [m]"""
+        return self._w
 
     @property
     def left_ids(self) -> np.ndarray:
-        return np.array([ln.left for ln in self.lanes], dtype=np.int64)
+        """(L,) id of the lane on the left, -1 if none"""
+        return self._left_ids
 
     @property
     def right_ids(self) -> np.ndarray:
-        return np.array([ln.right for ln in self.lanes], dtype=np.int64)
+        """(L,) id of the lane on the right, -1 if none"""
+        return self._right_ids
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(L,) arc lengths [m]"""
+        return self._lengths
+
+    @property
+    def ends(self) -> np.ndarray:
+        """(L,) lanes that stop at their end (bool)"""
+        return self._ends
 
 
 def straight_highway(

@@ -30,12 +30,27 @@ class EgoState:
 
 
 @dataclass(frozen=True)
+class Route:
+    """The ego's navigation goal: be in one of ``goal_lanes`` (lane ids) at a world x between
+    ``start_x`` and ``end_x`` [m]. In a goal lane at x >= ``start_x`` completes the route;
+    passing ``end_x`` in any other lane makes it unreachable (a route failure)."""
+
+    goal_lanes: tuple[int, ...]
+    start_x: float
+    end_x: float
+
+    def distance_to_goal(self, x: float) -> float:
+        """Distance [m] along x from ``x`` to the point the goal must be reached by (>= 0)."""
+        return max(float(self.end_x) - float(x), 0.0)
+
+
+@dataclass(frozen=True)
 class Scene:
     """A sensor snapshot at ``time`` [s]: the ego, the other vehicles within sensor range
     (tracking ``ids`` and noisy ``x, y, heading, speed``, exact sizes), the road, the ego lane's
     speed limit [m/s], the ego's desired speed [m/s] and the configured noise stds
-    (position [m], speed [m/s], heading [rad]). Never holds
-    hidden driver parameters or intentions."""
+    (position [m], speed [m/s], heading [rad]) and the ego's ``route`` (None: no goal, drive
+    on). Never holds hidden driver parameters or intentions."""
 
     time: float
     ego: EgoState
@@ -53,6 +68,7 @@ class Scene:
     speed_std: float = 0.0
     dt: float = 0.1
     heading_std: float = 0.0
+    route: Route | None = None
 
     @property
     def n(self) -> int:

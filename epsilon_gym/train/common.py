@@ -14,6 +14,10 @@ from ..agents import episode
 from ..atomic import atomic_path, write_text
 from ..atomic import write_json as atomic_write_json
 
+# How the worlds of a training run are stepped (``vec_env``; ``rl.make_vec_env``): one batched
+# vector env, one process per env, or the envs in sequence in this process.
+VEC_KINDS = ("native", "subproc", "dummy")
+
 
 def make_env(env_id: str, env_config: dict | None = None) -> gym.Env:
     """``agents.episode.make_env`` (an unknown id raises ``ValueError`` listing the ids)."""

@@ -180,8 +180,9 @@ def run_dagger(env_id: str, cfg: dict, out: str | Path, demos: Demonstrations | 
                obs_space, act_space, seed: int = 0, resume: bool = False,
                progress: bool = True) -> dict:
     """Run DAgger with the resolved config ``cfg`` (hyperparams/dagger.yml); return metrics."""
-    from .rl import make_vec_env
+    from .rl import check_vec_kind, make_vec_env
 
+    check_vec_kind(cfg.get("vec_env", "native"))
     set_torch_threads(1)
     out = Path(out)
     env_config = dict(cfg.get("env_config") or {})
@@ -197,7 +198,7 @@ def run_dagger(env_id: str, cfg: dict, out: str | Path, demos: Demonstrations | 
         for r in range(len(run.history), total_rounds + 1):
             if venv is None:
                 venv = make_vec_env(env_id, env_config, int(cfg.get("n_envs", 1)),
-                                    cfg.get("vec_env", "subproc"), seed, expert=cfg["expert"],
+                                    cfg.get("vec_env", "native"), seed, expert=cfg["expert"],
                                     monitor=False)
             next_ep = _round(run, r, venv, cfg, out, obs_space, act_space, seed, progress, meta,
                              next_ep)

@@ -22,6 +22,7 @@ from .callbacks import (
     truncate_episode_log,
 )
 from .common import (
+    VEC_KINDS,
     EnvFactory,
     action_type,
     check_spaces,
@@ -49,21 +50,32 @@ def algo_class(algo: str):
 
 def make_vec_env(env_id: str, env_config: dict, n_envs: int, kind: str, seed: int,
                  expert: str | None = None, monitor: bool = True):
-    """``n_envs`` copies of the env in a ``SubprocVecEnv`` (``kind="subproc"``) or
-    ``DummyVecEnv``, seeded ``seed, seed + 1, ...``."""
+    """``n_envs`` worlds of the env as an SB3 ``VecEnv``, seeded ``seed, seed + 1, ...``:
+    ``kind="native"``: one batched vector env (``vec_env.Sb3VecEnv``; a ``VecMonitor`` for
+    episode statistics, experts per world in ``VecExpertLabels``); ``"subproc"``: a
+    ``SubprocVecEnv`` of single envs (``DummyVecEnv`` for one); ``"dummy"``: a ``DummyVecEnv``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    check_vec_kind(kind)
+    if kind == "native":
+        from .vec_env import make_sb3_vec_env
+
+        return make_sb3_vec_env(env_id, env_config or {}, n_envs, seed, monitor, expert)
     factory = EnvFactory(env_id, env_config or {}, expert=expert, monitor=monitor)
     if kind == "subproc" and n_envs > 1:
         venv = SubprocVecEnv([factory] * n_envs, start_method="spawn")
-    elif kind in ("subproc", "dummy"):
-        venv = DummyVecEnv([factory] * n_envs)
     else:
-        raise ValueError(f"vec_env must be 'subproc' or 'dummy', got {kind!r}")
+        venv = DummyVecEnv([factory] * n_envs)
     venv.seed(seed)
     return venv
+
+
+def check_vec_kind(kind: str) -> None:
+    """``ValueError`` unless ``kind`` is one of ``VEC_KINDS``."""
+    if kind not in VEC_KINDS:
+        raise ValueError(f"vec_env must be one of {', '.join(VEC_KINDS)}, got {kind!r}")
 
 
 def _check_action_space(algo: str, env_id: str, env_config: dict, act_space: gym.Space) -> None:
@@ -221,11 +233,12 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
     _check_action_space(algo, env_id, env_config, act_space)
     if init_from and algo != "ppo":
         raise ValueError("--init-from works with ppo only (a BC model is a PPO policy)")
+    check_vec_kind(cfg.get("vec_env", "native"))
     run_config = _run_config(algo, env_id, cfg, seed, init_from)
     _check_run_dir(out, resume, run_config)
     total, n_envs = int(cfg["n_timesteps"]), int(cfg.get("n_envs", 1))
     write_yaml(out / "config.yml", run_config)
-    venv = make_vec_env(env_id, env_config, n_envs, cfg.get("vec_env", "subproc"), seed)
+    venv = make_vec_env(env_id, env_config, n_envs, cfg.get("vec_env", "native"), seed)
     start = time.perf_counter()
     try:
         model = _resume_model(cls, algo, out, venv, total) if resume else None
@@ -246,6 +259,7 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
     metrics = {"algo": algo, "env_id": env_id, "timesteps": int(model.num_timesteps),
                "timesteps_this_session": int(model.num_timesteps - done_before),
                "wall_time_s": round(wall, 1), "n_envs": n_envs,
+               "vec_env": cfg.get("vec_env", "native"),
                "steps_per_s": round((model.num_timesteps - done_before) / max(wall, 1e-9), 1),
                "observation_space": str(obs_space), "action_space": str(act_space)}
     write_json(out / "metrics.json", metrics)

@@ -145,3 +145,19 @@ def test_discrete_action_grid():
 def test_bad_action_configs_raise(action, match):
     with pytest.raises(ValueError, match=match):
         gym.make(ENV, config={"action": action})
+
+
+def test_meta_target_speed_is_unset_until_the_first_action_and_after_reset_worlds():
+    env, u = make({"type": "meta"})
+    at = u.action_type
+    assert at.target_speed.shape == () and np.isnan(at.target_speed)
+    assert at.current_target_speed() == u.traffic.speed[0]
+    env.step(3)  # FASTER
+    assert at.target_speed == 30.0 and at.current_target_speed() == 30.0
+    assert 3 not in u.get_available_actions()  # already at the highest target speed
+    at.reset_worlds(np.array(False))
+    assert at.target_speed == 30.0
+    at.reset_worlds(np.array(True))
+    assert np.isnan(at.target_speed)
+    env.reset(seed=1)
+    assert np.isnan(u.action_type.target_speed)

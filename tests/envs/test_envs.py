@@ -171,7 +171,7 @@ def test_hard_braking_waves_in_stop_and_go():
     env.reset(seed=0)
     u = env.unwrapped
     follower_min_acc = 0.0
-    makers = u._wave_maker
+    makers = u.world.scenario.wave_maker
     for _ in range(60):
         env.step(4)  # keep lane, maintain
         follower_min_acc = min(follower_min_acc, float(u.traffic.accel[1:][~makers[1:]].min()))

@@ -91,6 +91,19 @@ def test_kinematics_rows_on_a_hand_made_scene():
     assert obs[2] == pytest.approx([1.0, EGO_X - 30, 8.0, 30.0, 0.0])  # nearest first
 
 
+@pytest.mark.parametrize("config, speeds", [
+    ({"type": "kinematics"}, [21.0, 22.0, 23.0, 24.0]),
+    ({"type": "Kinematics"}, [21.0, 23.0, 24.0]),  # car 2, 30 m behind, is not seen
+], ids=["kinematics", "Kinematics"])
+def test_kinematics_lists_vehicles_at_equal_distance_by_index(config, speeds):
+    # cars 1 and 2 are exactly as far from the ego, and cars 3 and 4: the lower index first
+    _, u = make({**config, "vehicles_count": 5, "features": ["presence", "x", "vx"]})
+    obs = place(u, [(30.0, 1, 21.0), (-30.0, 1, 22.0), (40.0, 2, 23.0), (40.0, 0, 24.0)])
+    scale = 40.0 if config["type"] == "kinematics" else 80.0  # speed_range / vx range
+    assert obs[1:1 + len(speeds), 2] == pytest.approx([(v - 25.0) / scale for v in speeds])
+    assert not obs[1 + len(speeds):].any()
+
+
 def test_kinematics_ranges_clip_and_shuffle():
     _, u = make({"type": "Kinematics", "features": ["x", "vx"], "clip": False,
                  "features_range": {"x": [-10, 10]}})
@@ -174,8 +187,7 @@ def test_time_to_collision_same_numbers_as_highway_env(env_id):
         speeds = u.action_type.target_speeds
         ego = u.vehicle
         ego.target_speeds, ego.route = speeds, None
-        current = u.action_type.target_speed
-        current = u.traffic.speed[0] if current is None else current
+        current = float(u.action_type.current_target_speed())  # the ego's speed until set
         ego.speed_index = MDPVehicle.speed_to_index(ego, current)
         ego.index_to_speed = lambda i, speeds=speeds: speeds[i]
         np.testing.assert_array_equal(obs, hobs.TimeToCollisionObservation(u).observe())

@@ -1,4 +1,5 @@
-"""A tiny scripted env returning exactly ``INFO_KEYS`` and a seeded random agent, for fast tests.
+"""A tiny scripted env returning ``INFO_KEYS`` (and the route keys) and a seeded random agent,
+for fast tests.
 
 Importing this module registers the env ``eval_test/FakeDriving-v0`` and the agent ``eval-fake``.
 Dynamics: 1-D, speed changes by ``(action - 1) * accel * dt`` per step. Seeds with
@@ -6,7 +7,9 @@ Dynamics: 1-D, speed changes by ``(action - 1) * accel * dt`` per step. Seeds wi
 The environment variable ``EVAL_FAKE_STEP_SLEEP`` [s] slows each step (to kill a run mid-way).
 Config ``die_seed``: in a worker process, that seed SIGKILLs its worker at step 2 (only once if
 ``die_mark``, a file path, is set: the file is created first); ``pid_dir``: each step leaves a
-file named after its process id there.
+file named after its process id there. Config ``route``: ``[goal_lane, start, end]`` [m of
+progress] (None: no route): the ego (lane 1, lane 2 from step 2) completes it in the goal lane
+at progress >= start, fails it past end; either terminates the episode.
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from epsilon_gym.envs.info_keys import INFO_KEYS
 ENV_ID = "eval_test/FakeDriving-v0"
 AGENT = "eval-fake"
 DEFAULTS = {"duration": 8, "dt": 0.5, "speed_limit": 30.0, "accel": 2.0,
-            "collide_mod": 4, "collide_step": 3}
+            "collide_mod": 4, "collide_step": 3, "route": None}
+ROUTE_KEYS = ("route_completed", "route_failed", "distance_to_goal")
 
 
 class FakeDrivingEnv(gym.Env):
@@ -50,9 +54,20 @@ class FakeDrivingEnv(gym.Env):
             "min_ttc": 0.0 if collision else float("inf"),
             "time_headway": 2.0, "progress": self.progress, "step_progress": self.step_progress,
             "action": action, "rewards": {"speed": self.speed / 30.0},
+            **self._route_info(),
         }
-        assert tuple(info) == INFO_KEYS
-        return info
+        assert set(INFO_KEYS) <= set(info)
+        return {**{k: info[k] for k in INFO_KEYS}, **info}
+
+    def _route_info(self) -> dict:
+        route = self.config["route"]
+        if route is None:
+            return {"route_completed": False, "route_failed": False,
+                    "distance_to_goal": float("inf")}
+        lane, start, end = route
+        done = self.lane == lane and self.progress >= start
+        return {"route_completed": done, "route_failed": not done and self.progress > end,
+                "distance_to_goal": max(end - self.progress, 0.0)}
 
     def _obs(self):
         return np.array([self.speed, float(self.lane)])
@@ -92,7 +107,8 @@ class FakeDrivingEnv(gym.Env):
         self.lane += int(lane_change)
         collision = self.seed_ % c["collide_mod"] == 0 and self.t == c["collide_step"]
         self.crashed = self.crashed or collision
-        terminated = self.crashed
+        route = self._route_info()
+        terminated = self.crashed or route["route_completed"] or route["route_failed"]
         truncated = not terminated and self.t >= c["duration"]
         return (self._obs(), self.speed / 30.0, terminated, truncated,
                 self._info(collision, lane_change, action))

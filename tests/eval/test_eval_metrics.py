@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from epsilon_gym.envs.info_keys import INFO_KEYS
-from epsilon_gym.eval.metrics import SCORE_WEIGHTS, TTC_CAP, driving_score, episode_metrics
+from epsilon_gym.eval.metrics import (
+    ROUTE_INFO_KEYS,
+    SCORE_WEIGHTS,
+    TTC_CAP,
+    driving_score,
+    episode_metrics,
+)
 
 
 def make_log(n=10, dt=0.5, speed=20.0, limit=25.0, **per_step):
@@ -14,7 +20,8 @@ def make_log(n=10, dt=0.5, speed=20.0, limit=25.0, **per_step):
     at each step (length ``n``)."""
     base = dict.fromkeys(INFO_KEYS, 0.0)
     base.update(crashed=False, collision=False, at_fault=False, offroad=False, lane=0,
-                lane_change=False, min_ttc=math.inf, time_headway=math.inf, action=1, rewards={})
+                lane_change=False, min_ttc=math.inf, time_headway=math.inf, action=1, rewards={},
+                route_completed=False, route_failed=False, distance_to_goal=math.inf)
     speeds = list(np.broadcast_to(speed, n)) if n else []
     infos = [dict(base, time=0.0, speed=speeds[0] if n else speed, speed_limit=limit)]
     progress = 0.0
@@ -129,3 +136,51 @@ def test_episode_without_steps():
     assert math.isnan(m["decision_latency_ms"])
     with pytest.raises(ValueError):
         episode_metrics([], False, True)
+
+
+ROUTE_FIELDS = ("route_completion", "route_failure", "route_length_m", "distance_to_goal_m",
+                "route_progress")
+
+
+def route_log(length=150.0, completed_at=None, failed_at=None, n=10, **kw):
+    """``make_log`` with a route ``length`` m ahead at reset (progress 10 m per step), completed
+    or failed at step ``completed_at`` / ``failed_at`` (1-based; the log ends there)."""
+    end = completed_at or failed_at or n
+    log = make_log(n=end, **kw)
+    for i, info in enumerate(log):
+        info["distance_to_goal"] = max(length - info["progress"], 0.0)
+        info["route_completed"] = completed_at is not None and i >= completed_at
+        info["route_failed"] = failed_at is not None and i >= failed_at
+    return log
+
+
+def test_without_a_route_the_route_keys_change_nothing():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        log = make_log(n=6, speed=rng.uniform(0, 40), limit=rng.uniform(5, 40),
+                       max_abs_jerk=rng.uniform(0, 10, 6), min_ttc=rng.uniform(0, 5, 6))
+        with_keys = episode_metrics(log, False, True)
+        bare = episode_metrics([{k: v for k, v in i.items() if k not in ROUTE_INFO_KEYS}
+                                for i in log], False, True)
+        assert repr(with_keys) == repr(bare)  # bit-identical (NaN latencies included)
+        assert all(with_keys[k] is None for k in ROUTE_FIELDS)
+
+
+def test_route_failure_scores_zero():
+    m = episode_metrics(route_log(length=60.0, failed_at=7, speed=20.0), True, False)
+    assert m["route_failure"] and not m["route_completion"] and not m["success"]
+    assert m["driving_score"] == 0.0 and not m["collision"]
+    assert driving_score(False, False, 1, 1, 1, 1, route_failed=True) == 0.0
+
+
+def test_early_route_completion_is_not_penalised():
+    # Completed at step 3 of 10 (30 m of a 150 m route): the progress term is the completion.
+    m = episode_metrics(route_log(completed_at=3, speed=20.0, limit=20.0), True, False)
+    assert m["route_completion"] and not m["route_failure"] and m["success"]
+    assert m["terminated"] and m["score_progress"] == 1.0 and m["driving_score"] == 1.0
+    assert m["route_length_m"] == 150.0 and m["distance_to_goal_m"] == pytest.approx(120.0)
+    # The same route timed out before the goal: the share of the route driven.
+    m = episode_metrics(route_log(n=6, speed=20.0, limit=20.0), False, True)
+    assert not m["route_completion"] and not m["success"]
+    assert m["score_progress"] == pytest.approx(60.0 / 150.0) == m["route_progress"]
+    assert m["driving_score"] == pytest.approx((5 * 0.4 + 5 + 4 + 2) / 16)

@@ -1,7 +1,9 @@
 """The kinematics observations, in numpy (no pandas): the project's ``kinematics`` and
 highway-env's ``Kinematics``.
 
-Both are (V, F) float32 arrays, row 0 the ego, absent rows zero; how they differ: docs/envs.md.
+Both are (V, F) float32 arrays, row 0 the ego, absent rows zero; for a batch of worlds
+(traffic ``(B, N)``) ``observe`` returns (B, V, F), each world as it would be alone (except
+``order='shuffled'``'s draws). How they differ: docs/envs.md; batches: docs/design/envs.md.
 """
 
 from __future__ import annotations
@@ -9,7 +11,15 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from .vehicles import MAX_SPEED, ego_lane_distance, lmap, vehicle_features
+from .vehicles import MAX_SPEED, ego_lane_distance, gather, lmap, vehicle_features
+
+
+def nearest_first(key: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The indices of the ``count`` smallest finite entries of ``key`` (``batch + (N,)``,
+    ``inf`` where excluded) along the last axis, smallest first (ties: lower index first),
+    shape ``batch + (min(count, N),)``, and which of them are finite (not excluded)."""
+    order = np.argsort(key, axis=-1, kind="stable")[..., :count]
+    return order, np.isfinite(np.take_along_axis(key, order, axis=-1))
 
 
 class KinematicsObservation:
@@ -36,29 +46,35 @@ class KinematicsObservation:
         x, y, h, v = tr.x, tr.y, tr.heading, tr.speed
         vx, vy = v * np.cos(h), v * np.sin(h)
         road_w = self.env.road_width
-        dx, dy = x - x[0], y - y[0]
+        dx, dy = x - x[..., :1], y - y[..., :1]
         dist = np.hypot(dx, dy)
-        dist[0] = -1.0
+        dist[..., 0] = -1.0
         visible = tr.active & (np.abs(dx) <= self.x_range)
-        visible[0] = True
-        order = np.argsort(np.where(visible, dist, np.inf))[: self.vehicles_count]
-        order = order[visible[order]]
+        visible[..., 0] = True
+        order, present = nearest_first(np.where(visible, dist, np.inf), self.vehicles_count)
         cols = {
-            "presence": np.ones(len(order)),
-            "x": dx[order] / self.x_range,
-            "y": dy[order] / road_w,
-            "vx": (vx[order] - vx[0]) / self.speed_range,
-            "vy": (vy[order] - vy[0]) / self.speed_range,
-            "cos_h": np.cos(h[order]),
-            "sin_h": np.sin(h[order]),
-            "heading": h[order] / np.pi,
+            "presence": lambda: np.ones(order.shape),
+            "x": lambda: gather(dx, order) / self.x_range,
+            "y": lambda: gather(dy, order) / road_w,
+            "vx": lambda: (gather(vx, order) - vx[..., :1]) / self.speed_range,
+            "vy": lambda: (gather(vy, order) - vy[..., :1]) / self.speed_range,
+            "cos_h": lambda: np.cos(gather(h, order)),
+            "sin_h": lambda: np.sin(gather(h, order)),
+            "heading": lambda: gather(h, order) / np.pi,
         }
         # ego row: absolute velocity and lateral position on the road
-        cols["y"][0] = (y[0] - self.env.road_center_y) / road_w
-        cols["vx"][0] = vx[0] / self.speed_range
-        cols["vy"][0] = vy[0] / self.speed_range
-        obs = np.zeros((self.vehicles_count, len(self.features)), dtype=np.float32)
-        obs[: len(order)] = np.stack([cols[f] for f in self.features], axis=-1)
+        ego = {"y": (y[..., 0] - self.env.road_center_y) / road_w,
+               "vx": vx[..., 0] / self.speed_range, "vy": vy[..., 0] / self.speed_range}
+        values = []
+        for f in self.features:
+            col = cols[f]()
+            if f in ego:
+                col[..., 0] = ego[f]
+            values.append(col)
+        obs = np.zeros(order.shape[:-1] + (self.vehicles_count, len(self.features)),
+                       dtype=np.float32)
+        rows = order.shape[-1]
+        obs[..., :rows, :] = np.where(present[..., None], np.stack(values, axis=-1), 0.0)
         return np.clip(obs, -1.0, 1.0)
 
 
@@ -90,35 +106,57 @@ class Kinematics:
 
     def default_ranges(self) -> dict[str, list[float]]:
         """highway-env's ranges: x within 5 MAX_SPEED, y within 4 m per lane of the ego's
-        road, vx, vy within 2 MAX_SPEED."""
-        road, tr = self.env.road, self.env.traffic
-        lane = road.network.get_closest_lane_index(np.array([tr.x[0], tr.y[0]]),
-                                                   float(tr.heading[0]))
-        y = 4.0 * len(road.network.all_side_lanes(lane))
+        road (the ego of world 0 in a batch), vx, vy within 2 MAX_SPEED."""
+        y = 4.0 * self.side_lanes_count()
         v = 2.0 * MAX_SPEED
         return {"x": [-5.0 * MAX_SPEED, 5.0 * MAX_SPEED], "y": [-y, y], "vx": [-v, v],
                 "vy": [-v, v]}
 
-    def observed(self) -> np.ndarray:
-        """Indices of the observed vehicles, the ego first."""
+    def side_lanes_count(self) -> int:
+        """The number of lanes of the road the ego of world 0 is on: highway-env's
+        ``all_side_lanes`` of its closest lane where the owner has a highway-env ``road``,
+        else the lanes linked to the ego's lane by left / right neighbours over the same x
+        extent (the lanes of one highway-env edge)."""
+        tr, env = self.env.traffic, self.env
+        first = (0,) * (tr.x.ndim - 1)
+        road = getattr(env, "road", None)
+        if road is not None:
+            lane = road.network.get_closest_lane_index(
+                np.array([tr.x[first + (0,)], tr.y[first + (0,)]]),
+                float(tr.heading[first + (0,)]))
+            return len(road.network.all_side_lanes(lane))
+        lanes = env.geometry.lanes
+        ego = int(env._frame.nearest[first + (0,)])
+        count = 1
+        for step in ("left", "right"):
+            side = getattr(lanes[ego], step)
+            while side >= 0 and lanes[side].x_range == lanes[ego].x_range:
+                count += 1
+                side = getattr(lanes[side], step)
+        return count
+
+    def observed(self) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the observed vehicles, the ego first (``batch + (R,)``, R <= V), and
+        which rows hold a vehicle (the others are absent)."""
         tr = self.env.traffic
         lane_dist = ego_lane_distance(self.env)
         reach = self.env.PERCEPTION_DISTANCE  # [m] highway-env's, 5 MAX_SPEED
-        near = tr.active & (np.hypot(tr.x - tr.x[0], tr.y - tr.y[0]) < reach)
+        near = tr.active & (np.hypot(tr.x - tr.x[..., :1], tr.y - tr.y[..., :1]) < reach)
         if not self.see_behind:
-            near &= lane_dist > -2.0 * float(tr.length[0])
-        near[0] = False
-        idx = np.flatnonzero(near)
-        if self.order == "sorted":
-            idx = idx[np.argsort(np.abs(lane_dist[idx]), kind="stable")]
-        return np.concatenate([[0], idx[: self.vehicles_count - 1]]).astype(np.int64)
+            near &= lane_dist > -2.0 * np.asarray(tr.length, dtype=float)[..., :1]
+        near[..., 0] = False
+        key = np.abs(lane_dist) if self.order == "sorted" else np.zeros(lane_dist.shape)
+        others, present = nearest_first(np.where(near, key, np.inf), self.vehicles_count - 1)
+        ego = np.zeros(others.shape[:-1] + (1,), dtype=np.int64)
+        return (np.concatenate([ego, others], axis=-1),
+                np.concatenate([np.ones(ego.shape, dtype=bool), present], axis=-1))
 
     def observe(self) -> np.ndarray:
-        rows = self.observed()
+        rows, present = self.observed()
         cols = vehicle_features(self.env, rows, self.features)
         if not self.absolute:
             for f in set(cols) & {"x", "y", "vx", "vy"}:
-                cols[f][1:] -= cols[f][0]
+                cols[f][..., 1:] -= cols[f][..., :1]
         if self.normalize:
             if not self.features_range:
                 self.features_range = self.default_ranges()
@@ -127,8 +165,22 @@ class Kinematics:
                     cols[f] = lmap(cols[f], (lo, hi), (-1.0, 1.0))
                     if self.clip:
                         cols[f] = np.clip(cols[f], -1.0, 1.0)
-        obs = np.zeros((self.vehicles_count, len(self.features)))
-        obs[: len(rows)] = np.stack([cols[f] for f in self.features], axis=-1)
+        obs = np.zeros(rows.shape[:-1] + (self.vehicles_count, len(self.features)))
+        stacked = np.stack([cols[f] for f in self.features], axis=-1)
+        obs[..., : rows.shape[-1], :] = np.where(present[..., None], stacked, 0.0)
         if self.order == "shuffled":
-            self.env.np_random.shuffle(obs[1:])
+            self.shuffle(obs)
         return obs.astype(np.float32)
+
+    def shuffle(self, obs: np.ndarray) -> None:
+        """Shuffle the rows after the ego's in place, with the owner's ``np_random``: one
+        world as highway-env does (``shuffle``), a batch with one independent permutation
+        per world drawn at once (not the draws each world would make alone)."""
+        rng = self.env.np_random
+        if obs.ndim == 2:
+            rng.shuffle(obs[1:])
+            return
+        others = obs[..., 1:, :]
+        perm = rng.permuted(np.broadcast_to(np.arange(others.shape[-2]), others.shape[:-1]),
+                            axis=-1)
+        obs[..., 1:, :] = np.take_along_axis(others, perm[..., None], axis=-2)

@@ -135,6 +135,14 @@ class CostConfig:
     cancel: float = 8.0  # [1/(m/s)] N1 of a cancelled lane change
     lc_cost_speed_floor: float = 10.0  # [m/s]
     tail_speed: float = 0.5  # [1/(m/s)] per m/s below v_d at the horizon end
+    # route (this project's addition; docs/design/eudm.md, "Route"): per layer, per lane change
+    # left to a goal lane (counted from the lane the layer's action tracks)
+    route_base: float = 3.0  # [-] at any distance
+    route_lane: float = 25.0  # [-] plus this times the urgency (planners/route.py::urgency)
+    route_lc_distance: float = 150.0  # [m] distance one lane change is budgeted
+    route_horizon: float = 400.0  # [m] the urgency rises over this slack
+    route_max_urgency: float = 3.0  # [-] cap of the urgency behind schedule
+    route_miss: float = 1000.0  # [-] once, a rollout passing the route's end off its goal lanes
 
 
 @dataclass(frozen=True)

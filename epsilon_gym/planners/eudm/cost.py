@@ -1,6 +1,7 @@
 """EPSILON's EUDM cost, vectorised over the rollout batch: efficiency, RSS safety and
-navigation per layer, discounted, plus a tail cost; a strict collision check rejects a sequence
-(weights in ``EudmConfig.cost``; docs/design/eudm.md, "Cost")."""
+navigation (lane-change costs and, with a route, the route's goal lanes) per layer, discounted,
+plus a tail cost; a strict collision check rejects a sequence (weights in ``EudmConfig.cost``;
+docs/design/eudm.md, "Cost" and "Route")."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...traffic.collision import boxes_overlap
+from ..route import RouteLanes, urgency
 from .config import EudmConfig
 from .rollout import Rollout
 
@@ -19,7 +21,7 @@ class Costs:
     ``safety`` and ``navigation`` parts, ``collision_step`` (first sample index with a
     strict-check overlap, -1 if none), ``collision_with`` (agent index in the world, -1),
     ``collision_time`` [s] (inf if none), ``rss_violations`` (count of unsafe samples x
-    agents)."""
+    agents) and ``route`` (the route's share of ``navigation``, 0 without a route)."""
 
     total: np.ndarray
     efficiency: np.ndarray
@@ -29,6 +31,7 @@ class Costs:
     collision_with: np.ndarray
     collision_time: np.ndarray
     rss_violations: np.ndarray
+    route: np.ndarray
 
 
 def layer_weights(durations: np.ndarray, discount: float) -> np.ndarray:
@@ -138,9 +141,31 @@ def navigation_cost(v: np.ndarray, direction: np.ndarray, cancel: np.ndarray,
     return np.maximum(c.cost.lc_cost_speed_floor, v) * unit
 
 
+def route_cost(ro: Rollout, targets: np.ndarray, lanes: RouteLanes,
+               c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The route terms: per layer (H, B) the lane changes left from the lane the layer tracks
+    (``targets`` (H, B)) times ``route_base`` + ``route_lane`` x urgency (from the distance left
+    at the plan start, the same for every row: slowing down earns nothing), and per row (B,)
+    ``route_miss`` where the rollout first passes the route's end off the goal lanes."""
+    cc = c.cost
+    x0 = float(ro.x[0, 0, 0])
+    n = lanes.changes[targets]
+    u = urgency(lanes.distance(x0), n, cc.route_lc_distance, cc.route_horizon,
+                cc.route_max_urgency)
+    per_layer = n * (cc.route_base + cc.route_lane * u)
+    end_x = lanes.route.end_x
+    past = ro.x[:, :, 0] >= end_x  # (T+1, B)
+    first = np.argmax(past, axis=0)
+    lane_then = ro.ego_lane[first, np.arange(past.shape[1])]
+    missed = past.any(axis=0) & (x0 < end_x) & (lanes.changes[lane_then] > 0)
+    return per_layer, np.where(missed, cc.route_miss, 0.0)
+
+
 def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarray,
-             cancel: np.ndarray, c: EudmConfig) -> Costs:
-    """All cost terms of a rollout batch; ``direction``/``cancel`` per row (B,)."""
+             cancel: np.ndarray, c: EudmConfig, route: RouteLanes | None = None,
+             targets: np.ndarray | None = None) -> Costs:
+    """All cost terms of a rollout batch; ``direction``/``cancel`` per row (B,); with a
+    ``route``, ``targets`` (H, B) the lane each row tracks in each layer."""
     layer = ro.layer
     ends = np.flatnonzero(np.r_[layer[1:] != layer[:-1], True]) + 1  # sample index of layer ends
     starts = np.r_[0, ends[:-1]]  # first step of each layer (step index = sample index - 1)
@@ -155,6 +180,11 @@ def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarr
     t_col = np.where(first >= 0, ro.t[np.maximum(first, 0)], np.inf)
     eff_t, saf_t, nav_t = (eff * w).sum(0), (safety * w).sum(0), (nav * w).sum(0)
     eff_t = eff_t + c.cost.tail_speed * np.maximum(v_d - v_end[-1], 0.0)
+    route_t = np.zeros_like(nav_t)
+    if route is not None:
+        per_layer, miss = route_cost(ro, targets, route, c)
+        route_t = (per_layer * w).sum(0) + miss
+        nav_t = nav_t + route_t
     return Costs(total=eff_t + saf_t + nav_t, efficiency=eff_t, safety=saf_t, navigation=nav_t,
                  collision_step=first, collision_with=partner, collision_time=t_col,
-                 rss_violations=viol.sum(0))
+                 rss_violations=viol.sum(0), route=route_t)

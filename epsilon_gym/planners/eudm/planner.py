@@ -15,6 +15,7 @@ from ...traffic.scene import OracleState, Scene
 from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
 from ..behaviour import BehaviourPlanner, StageTimer
 from ..decision import Decision
+from ..route import RouteLanes, lane_change_open, route_lanes, settles_before_end
 from . import cfb
 from .config import EudmConfig
 from .cost import evaluate
@@ -160,21 +161,23 @@ class EudmPlanner(BehaviourPlanner):
         c = self.config
         ongoing = self._ongoing(scene)
         durations = layer_durations(scene.time, c.tree.height, c.tree.layer_time)
+        route = route_lanes(scene.route, scene.road) if scene.route is not None else None
         lat, lon = enumerate_sequences(ongoing.lat, c.tree.height)
-        lat, lon = self._available(lat, lon, scene)
+        lat, lon = self._available(lat, lon, scene, durations, ongoing.lat, route)
         evasive = (c.reactive.evasive and ongoing.lat == KEEP
                    and self._hazard(scene, p, key, scen.targets))
         if evasive:
-            lat2, lon2 = self._emergency(ongoing.lat, scene)
+            lat2, lon2 = self._emergency(ongoing.lat, scene, durations, route)
             lat, lon = np.concatenate([lat, lat2]), np.concatenate([lon, lon2])
-        evals = [self._evaluate(scene, scene.ids[key], lat, lon, scen, durations)]
+        evals = [self._evaluate(scene, scene.ids[key], lat, lon, scen, durations, route)]
         rollouts = len(lon) * len(scen.prob)
         skipped = False
         if evals[0].rejected.all() and c.reactive.emergency and not evasive:
-            lat2, lon2 = self._emergency(ongoing.lat, scene)
+            lat2, lon2 = self._emergency(ongoing.lat, scene, durations, route)
             skipped = bool(len(lon2)) and timer.over(c.budget.decision_s)
             if len(lon2) and not skipped:
-                evals.append(self._evaluate(scene, scene.ids[key], lat2, lon2, scen, durations))
+                evals.append(self._evaluate(scene, scene.ids[key], lat2, lon2, scen, durations,
+                                            route))
                 rollouts += len(lon2) * len(scen.prob)
         return Batches(evals, rollouts, durations, bool(evasive), skipped)
 
@@ -219,27 +222,47 @@ class EudmPlanner(BehaviourPlanner):
         return False
 
     @staticmethod
-    def _available(lat: np.ndarray, lon: np.ndarray,
-                   scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-        """Drop sequences that change to a lane that does not exist."""
+    def _available(lat: np.ndarray, lon: np.ndarray, scene: Scene, durations: np.ndarray,
+                   ongoing_lat: int = KEEP,
+                   route: RouteLanes | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Drop sequences that change to a lane that does not exist, or that start a change
+        where the lane beside is not open (``route.lane_change_open`` at the ego's x [m]
+        predicted at constant speed for the layer the change starts in: an off-ramp that
+        begins ahead, a ramp still apart from the main road, an ending lane's end); with a
+        ``route``, also changes that bring the ego no closer to the goal and would still be
+        under way at the route's end (``route.settles_before_end``). A lane change under way
+        (``ongoing_lat``) is not checked again."""
         road = scene.road
+        e = scene.ego
         ok = np.ones(len(lon), dtype=bool)
-        if road.left_ids[scene.ego.lane] < 0:
+        if road.left_ids[e.lane] < 0:
             ok &= ~(lat == LEFT).any(axis=1)
-        if road.right_ids[scene.ego.lane] < 0:
+        if road.right_ids[e.lane] < 0:
             ok &= ~(lat == RIGHT).any(axis=1)
+        lat, lon = lat[ok], lon[ok]
+        cls = classify(lat)
+        starts = np.r_[0.0, np.cumsum(durations[:-1])]
+        x = e.x + e.speed * starts[np.maximum(cls.change_layer, 0)]
+        target = target_lane_for(cls.direction, e.lane, road.left_ids, road.right_ids)
+        lane = np.full(len(lon), e.lane)
+        ok = lane_change_open(road, lane, target, x)
+        if route is not None:
+            ok &= settles_before_end(route, lane, target, x, e.speed)
+        ok |= (ongoing_lat != KEEP) & (lat[:, 0] == ongoing_lat)
         return lat[ok], lon[ok]
 
-    def _emergency(self, ongoing_lat: int, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    def _emergency(self, ongoing_lat: int, scene: Scene, durations: np.ndarray,
+                   route: RouteLanes | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Immediate lateral switches (ongoing action overridden), every longitudinal action."""
         h = self.config.tree.height
         roots = [a for a in (KEEP, LEFT, RIGHT) if a != ongoing_lat]
         lat = np.array([[a] * h for a in roots for _ in range(3)], dtype=np.int64).reshape(-1, h)
         lon = np.array([lo for _ in roots for lo in range(3)], dtype=np.int64)
-        return self._available(lat, lon, scene)
+        return self._available(lat, lon, scene, durations, route=route)
 
     def _evaluate(self, scene: Scene, key_ids: np.ndarray, lat: np.ndarray, lon: np.ndarray,
-                  scen: ScenarioSet, durations: np.ndarray) -> Evaluation:
+                  scen: ScenarioSet, durations: np.ndarray,
+                  route: RouteLanes | None = None) -> Evaluation:
         """Roll out and cost the sequences (lat, lon) in every scenario; the policy value."""
         c = self.config
         road = planning_road(scene.road,
@@ -256,7 +279,8 @@ class EudmPlanner(BehaviourPlanner):
         prob = scen.prob
         s_count, q = len(prob), len(lon)
         costs = evaluate(ro, durations, v_ref, np.tile(cls.direction, s_count),
-                         np.tile(cls.cancel, s_count), c)
+                         np.tile(cls.cancel, s_count), c, route,
+                         np.tile(plan.target.T, (1, s_count)))
         total = costs.total.reshape(s_count, q)
         if self.use_cfb and not self.oracle:
             value = cfb.policy_value(total, costs.safety.reshape(s_count, q), prob, c)

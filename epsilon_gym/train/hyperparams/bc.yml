@@ -19,3 +19,6 @@ epsilon_gym/Highway-v0: {}
 epsilon_gym/CutIn-v0: {}
 epsilon_gym/Merge-v0: {}
 epsilon_gym/StopAndGo-v0: {}
+epsilon_gym/Exit-v0: {}
+epsilon_gym/LaneDrop-v0: {}
+epsilon_gym/RampMerge-v0: {}

@@ -10,7 +10,7 @@ default:
   initial_episodes: 10
   episodes_per_round: 10
   n_envs: 2
-  vec_env: subproc
+  vec_env: native
   beta_schedule: linear
   beta_start: 0.5
   beta_decay: 0.5
@@ -24,3 +24,6 @@ epsilon_gym/Highway-v0: {}
 epsilon_gym/CutIn-v0: {}
 epsilon_gym/Merge-v0: {}
 epsilon_gym/StopAndGo-v0: {}
+epsilon_gym/Exit-v0: {}
+epsilon_gym/LaneDrop-v0: {}
+epsilon_gym/RampMerge-v0: {}

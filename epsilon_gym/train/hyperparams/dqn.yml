@@ -34,8 +34,20 @@ epsilon_gym/StopAndGo-v0:
   <<: *default
   n_timesteps: 150000
 
+epsilon_gym/Exit-v0:
+  <<: *default
+  n_timesteps: 150000
+
+epsilon_gym/LaneDrop-v0:
+  <<: *default
+  n_timesteps: 150000
+
+epsilon_gym/RampMerge-v0:
+  <<: *default
+  n_timesteps: 150000
+
 project:
   default:
-    vec_env: subproc
+    vec_env: native
     checkpoint_freq: 10000
     keep_checkpoints: 3

@@ -7,9 +7,9 @@
 # only); every other key goes to stable_baselines3.PPO(...). learning_rate / clip_range may be
 # "lin_<value>" (linear decay to 0).
 # `project` is read by `epsilon-gym train` only (rl-zoo3 reads the env-id sections and `default`):
-# vec_env (subproc|dummy), checkpoint_freq (env steps), keep_checkpoints (newest kept; 0 = all),
-# freeze_policy_steps (BC hand-off: train only the value head for the first N steps); its own
-# `default` and env-id sections.
+# vec_env (native: one batched vector env | subproc | dummy), checkpoint_freq (env steps),
+# keep_checkpoints (newest kept; 0 = all), freeze_policy_steps (BC hand-off: train only the
+# value head for the first N steps); its own `default` and env-id sections.
 default: &default
   policy: MlpPolicy
   n_timesteps: 100000
@@ -44,9 +44,21 @@ epsilon_gym/StopAndGo-v0:
   <<: *default
   n_timesteps: 150000
 
+epsilon_gym/Exit-v0:
+  <<: *default
+  n_timesteps: 150000
+
+epsilon_gym/LaneDrop-v0:
+  <<: *default
+  n_timesteps: 150000
+
+epsilon_gym/RampMerge-v0:
+  <<: *default
+  n_timesteps: 150000
+
 project:
   default:
-    vec_env: subproc
+    vec_env: native
     checkpoint_freq: 10000
     keep_checkpoints: 3
     freeze_policy_steps: 0

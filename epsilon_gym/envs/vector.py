@@ -1,0 +1,278 @@
+"""The native vector env: B worlds of one scenario stepped as one numpy batch.
+
+``gym.make_vec(id, num_envs=B, vectorization_mode="vector_entry_point")``. World i behaves as
+the single env reset with seed ``seed + i`` (same spawn, same kernel); autoreset follows
+gymnasium's default (next step). Design and limits: docs/design/vector.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..traffic.state import Traffic, make_traffic
+from . import kernel
+from .actions import make_action_type
+from .kernel import RouteStatus, StepStats
+from .observations import make_observation_type
+from .world import World, WorldOwner, pad_vehicles
+
+BATCHED_OBSERVATIONS = ("kinematics", "Kinematics", "OccupancyGrid", "TimeToCollision")
+
+
+def _pad_traffic(tr: Traffic, n: int) -> Traffic:
+    """``tr`` (M,) padded to n vehicles with inactive neutral slots."""
+    extra = make_traffic(n - tr.n, active=False, mobil=False)
+    return tr if n == tr.n else tr.concat(extra)
+
+
+def _stack(items: list[Any]) -> Any:
+    """Stack equal dataclasses (or arrays) of (N,) arrays into (B, N) arrays."""
+    if items[0] is None:
+        return None
+    if isinstance(items[0], np.ndarray):
+        return np.stack(items)
+    return replace(items[0], **{f.name: np.stack([np.asarray(getattr(it, f.name))
+                                                  for it in items])
+                                for f in fields(items[0])
+                                if isinstance(getattr(items[0], f.name), np.ndarray)})
+
+
+def _write_rows(batch: Any, rows: np.ndarray, items: list[Any]) -> None:
+    """Write unbatched dataclasses ``items`` into rows ``rows`` of the batched one, in place."""
+    if batch is None:
+        return
+    for f in fields(batch):
+        arr = getattr(batch, f.name)
+        if not isinstance(arr, np.ndarray):  # a flag shared by every world
+            continue
+        if not arr.flags.writeable:  # a broadcast view: give the batch its own array
+            arr = np.array(arr)
+            setattr(batch, f.name, arr)
+        arr[rows] = np.stack([np.asarray(getattr(it, f.name)) for it in items])
+
+
+class EpsilonVectorEnv(WorldOwner, VectorEnv):
+    """``num_envs`` worlds of the scenario ``env_class`` (an ``EpsilonEnv`` subclass) with
+    ``config``, stepped together. Observations ``(B, V, F)`` (the kinematics types), rewards,
+    terminations, truncations ``(B,)``, infos a dict of arrays with ``_key`` masks."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, env_class: type, num_envs: int, config: dict | None = None,
+                 render_mode: str | None = None, max_episode_steps: int | None = None) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode={render_mode!r}: the native vector env does not "
+                             "render; use gym.make for rendering")
+        self.template = env_class(config=config)
+        self.template.reset(seed=0)
+        cfg = self.template.config
+        obs_type = cfg["observation"]["type"]
+        if obs_type not in BATCHED_OBSERVATIONS:
+            raise ValueError(
+                f"config['observation']['type'] = {obs_type!r} is not batched by the native "
+                f"vector env (allowed: {list(BATCHED_OBSERVATIONS)}); use "
+                f"vectorization_mode='sync' or 'async' for it")
+        self.config = cfg
+        self.num_envs = int(num_envs)
+        self.render_mode = None
+        self.max_episode_steps = max_episode_steps
+        self.geometry = self.template.geometry
+        self.road = self.template.road
+        self.road_width = self.template.road_width
+        self.road_center_y = self.template.road_center_y
+        self.PERCEPTION_DISTANCE = self.template.PERCEPTION_DISTANCE
+        self._route = self.template.route()
+        self.single_action_space = self.template.action_space
+        self.single_observation_space = self.template.observation_space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.n_slots = self._slot_count()
+        self.action_type = make_action_type(self, cfg["action"])
+        self.observation_type = make_observation_type(self, cfg["observation"])
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self.world: World | None = None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._np_random, self._np_random_seed = seeding.np_random(None)
+
+    def _slot_count(self) -> int:
+        """Vehicle slots per world: the largest world this config can spawn."""
+        cfg = self.config
+        return 1 + int(cfg["vehicles_count"]) + int(cfg.get("ramp_vehicles_count", 0))
+
+    # ---- the owner interface of the action and observation types ---------------------------
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return (self.num_envs,)
+
+    @property
+    def main_lanes_count(self) -> int:
+        return self.template.main_lanes_count
+
+    @property
+    def ego_lane(self) -> np.ndarray:
+        return self.world.ego_lane
+
+    @property
+    def reference_speed(self) -> np.ndarray:
+        limits = self.geometry.speed_limits[self.world.ego_lane]
+        return np.minimum(float(self.config["ego_desired_speed"]), limits)
+
+    # ---- spawning ----------------------------------------------------------------------------
+    def _spawn_world(self, i: int, seed: int | None) -> World:
+        if seed is not None or self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(seed)
+        self.template._np_random = self._rngs[i]
+        w = self.template._new_world()
+        n = self.n_slots
+        w.traffic = _pad_traffic(w.traffic, n)
+        w.styles = pad_vehicles(w.styles, n, -1)
+        w.intentions = pad_vehicles(w.intentions, n, 0)
+        if w.scenario is not None:
+            w.scenario = replace(w.scenario, **{f.name: pad_vehicles(getattr(w.scenario, f.name),
+                                                                     n)
+                                                for f in fields(w.scenario)})
+        w.refresh_frame()
+        return w
+
+    def _reset_rows(self, rows: np.ndarray, seeds: list[int | None]) -> None:
+        worlds = [self._spawn_world(int(i), seeds[int(i)]) for i in rows]
+        if self.world is None or len(rows) == self.num_envs:
+            stacked = World(
+                geometry=self.geometry, traffic=_stack([w.traffic for w in worlds]),
+                frame=None, styles=_stack([w.styles for w in worlds]),
+                intentions=_stack([w.intentions for w in worlds]),
+                scenario=_stack([w.scenario for w in worlds]),
+                time=np.zeros(self.num_envs), ticks=np.zeros(self.num_envs, dtype=np.int64),
+                key=np.array([w.key for w in worlds], dtype=np.uint64),
+                progress=np.zeros(self.num_envs))
+            stacked.refresh_frame()
+            self.world = stacked
+        else:
+            b = self.world
+            _write_rows(b.traffic, rows, [w.traffic for w in worlds])
+            b.styles[rows] = np.stack([w.styles for w in worlds])
+            b.intentions[rows] = np.stack([w.intentions for w in worlds])
+            _write_rows(b.scenario, rows, [w.scenario for w in worlds])
+            b.time[rows], b.ticks[rows], b.progress[rows] = 0.0, 0, 0.0
+            b.key[rows] = [w.key for w in worlds]
+            _write_rows(b.frame, rows, [w.frame for w in worlds])
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[rows] = True
+        self.action_type.reset_worlds(mask)
+
+    # ---- gymnasium API -------------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every world (or those of ``options["reset_mask"]``); ``seed``: None, an int
+        (world i gets seed + i) or a list of one seed per world."""
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: a list of {self.num_envs} seeds (one per world) was "
+                                 f"expected, got {len(seeds)}")
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape "
+                                 f"({self.num_envs},) with at least one True, got {mask!r}")
+            if self.world is None and not mask.all():
+                raise ValueError("options['reset_mask']: the first reset must reset every world")
+        rows = np.flatnonzero(mask)
+        self._reset_rows(rows, seeds)
+        self._autoreset[rows] = False
+        shape = self.batch_shape
+        route = kernel.route_status(self.world, self._route, np.zeros(shape, dtype=bool))
+        stats = StepStats.empty(shape)
+        info = self._infos(stats, route, self._sample_actions(mask), mask)
+        return self.observation_type.observe(), info
+
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        if self.world is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        actions = np.asarray(actions)
+        self.action_type.act_batch(actions)
+        cfg, world = self.config, self.world
+        frames = int(round(cfg["simulation_frequency"] / cfg["policy_frequency"]))
+        dt = 1.0 / cfg["simulation_frequency"]
+        world.time = world.time + 1.0 / cfg["policy_frequency"]
+        stats = kernel.advance(world, frames, dt, self.action_type.tick,
+                               self.template._scenario_tick)
+        reset = self._autoreset.copy()
+        if reset.any():
+            self._reset_rows(np.flatnonzero(reset), [None] * self.num_envs)
+            stats = StepStats(**{f.name: np.where(reset, getattr(StepStats.empty(
+                self.batch_shape), f.name), getattr(stats, f.name)) for f in fields(stats)})
+        truncated = kernel.truncated(world, cfg)
+        route = kernel.route_status(world, self._route, truncated)
+        terminated = kernel.terminated(world, route, cfg)
+        if self.max_episode_steps is not None:
+            steps = np.round(world.time * cfg["policy_frequency"])
+            truncated = truncated | (steps >= self.max_episode_steps)
+        terms = kernel.reward_terms(world, stats, route, cfg, self.main_lanes_count)
+        rewards = np.where(reset, 0.0, kernel.reward(terms, cfg))
+        terminated, truncated = terminated & ~reset, truncated & ~reset
+        self._autoreset = terminated | truncated
+        info = self._infos(stats, route, actions, np.ones(self.num_envs, dtype=bool), terms)
+        return self.observation_type.observe(), rewards, terminated, truncated, info
+
+    def _sample_actions(self, mask: np.ndarray) -> np.ndarray:
+        """A reset info's ``action``: a sample of the action space for the worlds in ``mask``
+        (zeros elsewhere)."""
+        space = self.action_space
+        space.seed(int(self._np_random.integers(2**31)))
+        return np.where(mask.reshape((-1,) + (1,) * (len(space.shape) - 1)), space.sample(),
+                        0).astype(space.dtype)
+
+    def _infos(self, stats: StepStats, route: RouteStatus, actions: np.ndarray,
+               mask: np.ndarray, terms: dict | None = None) -> dict[str, Any]:
+        cfg = self.config
+        values = kernel.infos(self.world, stats, route, cfg, self.main_lanes_count)
+        values["action"] = actions
+        if terms is None:
+            terms = kernel.reward_terms(self.world, stats, route, cfg,
+                                        self.main_lanes_count)
+        values["rewards"] = {k: np.asarray(v, dtype=float) for k, v in terms.items()}
+        return _masked(values, mask)
+
+    def close_extras(self, **kwargs) -> None:
+        self.template.close()
+
+
+def _masked(values: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    """gymnasium's vector info layout: every key with its ``_key`` bool mask (nested dicts
+    likewise)."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        out[k] = _masked(v, mask) if isinstance(v, dict) else np.asarray(v)
+        out[f"_{k}"] = mask.copy()
+    return out
+
+
+def __getattr__(name: str):
+    """The registered ``vector_entry_point`` strings ``epsilon_gym.envs.vector:<EnvClass>``:
+    a factory ``(num_envs, **kwargs) -> EpsilonVectorEnv`` of that scenario class (one of
+    ``envs.scenarios`` / ``envs.route_scenarios``)."""
+    from . import route_scenarios, scenarios
+
+    for module in (scenarios, route_scenarios):
+        env_class = getattr(module, name, None)
+        if isinstance(env_class, type) and name.endswith("Env"):
+            return partial(EpsilonVectorEnv, env_class)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,236 @@
+"""The route scenarios Exit-v0, LaneDrop-v0 and RampMerge-v0: roads, routes, populations,
+scenario rules, config errors, and that keep-accelerate fails their routes."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import epsilon_gym  # noqa: F401  (registers the ids)
+from epsilon_gym.agents.episode import run_episode
+from epsilon_gym.agents.scripted import keep_accelerate
+from epsilon_gym.envs.route_scenarios import ExitEnv, RampMergeEnv
+from epsilon_gym.traffic.frenet import to_cartesian
+
+IDS = ("epsilon_gym/Exit-v0", "epsilon_gym/LaneDrop-v0", "epsilon_gym/RampMerge-v0")
+
+
+def make(env_id: str, seed: int = 0, **config):
+    env = gym.make(env_id, config=config or None)
+    env.reset(seed=seed)
+    return env, env.unwrapped
+
+
+def test_exit_road_and_route():
+    env, u = make("epsilon_gym/Exit-v0")
+    g = u.geometry
+    ramp = g.lanes[4]
+    assert (g.lanes[3].right, ramp.left, ramp.right) == (4, 3, -1)
+    assert np.all(np.diff(ramp.points[:, 0]) > 0)
+    gore = 600.0 + 1200.0
+    assert ramp.points[0, 0] == pytest.approx(gore - 250.0)
+    assert ramp.points[-1, 1] > ramp.points[0, 1] + 20.0  # curves away to +y
+    route = u.route()
+    assert route.goal_lanes == (4,)
+    assert (route.start_x, route.end_x) == (pytest.approx(gore - 250.0), pytest.approx(gore))
+    assert u.perceive().route == route
+    lanes = {lane for (_, _, lane) in u.road.network.lanes_dict()}
+    assert len(lanes) >= 5  # main lanes plus the exit lane are drawn
+    env.close()
+
+
+def test_lane_drop_road_and_route():
+    env, u = make("epsilon_gym/LaneDrop-v0")
+    closing = u.geometry.lanes[3]
+    closure = 600.0 + 900.0
+    assert closing.ends and closing.points[-1, 0] == pytest.approx(closure)
+    assert u.geometry.lanes[2].points[-1, 0] > closure + 1000.0
+    route = u.route()
+    assert route.goal_lanes == (0, 1, 2)
+    assert route.start_x == route.end_x == pytest.approx(closure)
+    tr = u.traffic
+    assert not np.any((tr.lane[1:] == 3) & (tr.x[1:] > closure - 20.0))
+    env.close()
+
+
+def test_ramp_merge_route_starts_off_the_goal_lanes():
+    env, u = make("epsilon_gym/RampMerge-v0")
+    route = u.route()
+    assert route.goal_lanes == (0, 1, 2)
+    assert (route.start_x, route.end_x) == (RampMergeEnv.MERGE_X, RampMergeEnv.MERGE_X + 150.0)
+    assert u.ego_lane == 3 and u.ego_lane not in route.goal_lanes
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, key, lanes", [
+    ("epsilon_gym/Exit-v0", "exit_distance", (0, 1)),
+    ("epsilon_gym/LaneDrop-v0", "closure_distance", (0, 1, 2, 3)),
+    ("epsilon_gym/RampMerge-v0", "ramp_distance", (3,)),
+])
+def test_ego_start_distance_is_drawn_per_episode(env_id, key, lanes):
+    env = gym.make(env_id)
+    u = env.unwrapped
+    starts = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        lo, hi = u.config[key]
+        anchor = u._anchor_x(u.config)
+        starts.append(float(u.traffic.x[0]))
+        assert anchor - hi <= starts[-1] <= anchor - lo
+        assert u.ego_lane in lanes
+    assert np.ptp(starts) > 50.0
+    env.close()
+
+
+def test_lane_drop_start_lane_follows_the_config():
+    for p, closing in ((1.0, True), (0.0, False)):
+        env = gym.make("epsilon_gym/LaneDrop-v0", config={"start_in_closing_lane": p})
+        for seed in range(4):
+            env.reset(seed=seed)
+            assert (env.unwrapped.ego_lane == 3) == closing
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_trucks_on_the_right_and_no_overlap(env_id):
+    env, u = make(env_id, seed=1)
+    tr = u.traffic
+    lanes = u.main_lanes_count
+    trucks = np.flatnonzero(tr.length > 6.0)
+    assert trucks.size >= 2
+    assert np.all(tr.length[trucks] >= 12.0) and np.all(tr.length[trucks] <= 18.0)
+    assert np.all((tr.v0[trucks] >= 20.0) & (tr.v0[trucks] <= 24.0))
+    right = 1 if env_id.endswith("RampMerge-v0") else 2
+    assert np.all(tr.lane[trucks] >= lanes - right)
+    for lane in np.unique(tr.lane):
+        sel = np.flatnonzero(tr.lane == lane)
+        sel = sel[np.argsort(tr.x[sel])]
+        gaps = np.diff(tr.x[sel]) - 0.5 * (tr.length[sel][1:] + tr.length[sel][:-1])
+        assert np.all(gaps > 0.0)
+    env.close()
+
+
+def test_dense_spawn_starts_without_crashes():
+    env, u = make("epsilon_gym/Exit-v0", seed=6)
+    for _ in range(16):  # 8 s
+        env.step(1)
+    assert not u.traffic.crashed.any()
+    assert u.traffic.n > 60
+    env.close()
+
+
+def test_closing_lane_ends():
+    env, u = make("epsilon_gym/LaneDrop-v0", seed=3, start_in_closing_lane=0.0)
+    tr = u.traffic
+    closure = u.geometry.lanes[3].points[-1, 0]
+    on_closing = tr.lane == 3
+    on_closing[0] = False
+    for _ in range(60):  # 30 s
+        env.step(1)
+        frame = u.world.frame
+        last = (frame.nearest == 3) & tr.active
+        assert np.all(tr.x[last] + 0.5 * tr.length[last] <= closure + 1e-6)
+        if env.unwrapped._episode_over:
+            break
+    moved = on_closing & (u.world.frame.nearest != 3)
+    assert moved.sum() >= 3  # drivers of the closing lane merged left
+    env.close()
+
+
+def test_exit_ramp_end_deactivates():
+    env, u = make("epsilon_gym/Exit-v0")
+    world = u.world
+    ramp = u.geometry.lanes[4]
+    i = 5
+    x, y, h = to_cartesian(ramp, ramp.length - 5.0, 0.0)
+    world.traffic.x[i], world.traffic.y[i], world.traffic.heading[i] = x, y, h
+    world.refresh_frame()
+    u._scenario_tick(world, 0.1)
+    assert not world.traffic.active[i]
+    assert world.traffic.active.sum() == world.traffic.n - 1
+    assert u.events[-1]["type"] == "exited"
+    env.close()
+
+
+def test_ramp_merge_non_yielders_close_the_gap():
+    env, u = make("epsilon_gym/RampMerge-v0", seed=2)
+    world, st = u.world, u.world.scenario
+    tr = world.traffic
+    # put the ego on the acceleration lane, 20 m into it
+    x, y, h = to_cartesian(u.geometry.lanes[3], RampMergeEnv.MERGE_X + 20.0, 0.0)
+    tr.x[0], tr.y[0], tr.heading[0] = x, y, h
+    world.refresh_frame()
+    u._scenario_tick(world, 0.1)
+    right = world.frame.nearest == 2
+    behind = right & (tr.x > float(x) - 40.0) & (tr.x < float(x)) & tr.active
+    behind[0] = False
+    stubborn, polite = behind & ~st.yielding, behind & st.yielding
+    assert stubborn.any() or polite.any()
+    assert np.all(tr.T[stubborn] == RampMergeEnv.CLOSE_T)
+    assert np.all(tr.v0[stubborn] > st.v0[stubborn])
+    assert np.all(tr.T[polite] == st.T[polite])
+    assert np.all(tr.politeness[st.yielding] >= 0.5)
+    assert np.all(tr.politeness[1:][~st.yielding[1:] & (tr.lane[1:] < 3)] == 0.0)
+    scene = u.perceive()
+    assert not any("yield" in name for name in vars(scene))
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ["epsilon_gym/Exit-v0", "epsilon_gym/RampMerge-v0"])
+def test_keep_accelerate_fails_the_route(env_id):
+    env = gym.make(env_id)
+    for seed in range(3):
+        ep = run_episode(env, keep_accelerate(), seed)
+        assert ep.info["route_failed"] and not ep.info["route_completed"]
+        assert ep.info["distance_to_goal"] >= 0.0
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, config, key", [
+    ("epsilon_gym/Exit-v0", {"exit_distance": [1200.0, 500.0]}, "exit_distance"),
+    ("epsilon_gym/Exit-v0", {"exit_distance": [200.0, 400.0]}, "deceleration_length"),
+    ("epsilon_gym/Exit-v0", {"exit_rate": 1.5}, "exit_rate"),
+    ("epsilon_gym/Exit-v0", {"vehicles_count": 200, "behind_fraction": 0.9}, "vehicles_count"),
+    ("epsilon_gym/LaneDrop-v0", {"closure_distance": [10.0, 900.0]}, "closure_distance"),
+    ("epsilon_gym/LaneDrop-v0", {"start_in_closing_lane": -0.1}, "start_in_closing_lane"),
+    ("epsilon_gym/LaneDrop-v0", {"truck_rate": "many"}, "truck_rate"),
+    ("epsilon_gym/LaneDrop-v0", {"truck_length": [18.0, 12.0]}, "truck_length"),
+    ("epsilon_gym/RampMerge-v0", {"yield_rate": 2}, "yield_rate"),
+    ("epsilon_gym/RampMerge-v0", {"ramp_distance": [50.0, 300.0]}, "ramp_distance"),
+    ("epsilon_gym/RampMerge-v0", {"initial_lane_id": 1}, "initial_lane_id"),
+    ("epsilon_gym/RampMerge-v0", {"assertive_rate": float("nan")}, "assertive_rate"),
+])
+def test_bad_config_names_the_key(env_id, config, key):
+    with pytest.raises(ValueError, match=key):
+        gym.make(env_id, config=config)
+
+
+def test_old_scenarios_reject_route_keys():
+    with pytest.raises(ValueError, match="unknown config key"):
+        gym.make("epsilon_gym/Highway-v0", config={"exit_distance": [500.0, 900.0]})
+
+
+def test_exit_geometry_depends_on_the_config_only():
+    a, b = ExitEnv(), ExitEnv()
+    a.reset(seed=0)
+    b.reset(seed=7)
+    for la, lb in zip(a.geometry.lanes, b.geometry.lanes, strict=True):
+        assert np.array_equal(la.points, lb.points)
+    assert a.route() == b.route()
+
+
+def test_no_lane_change_into_an_exit_lane_before_it_begins():
+    import gymnasium as gym
+
+    from epsilon_gym.traffic.ego_control import MAINTAIN, action_index
+    from epsilon_gym.traffic.state import KEEP, RIGHT
+
+    env = gym.make("epsilon_gym/Exit-v0", config={"initial_lane_id": 3}).unwrapped
+    env.reset(seed=4)
+    assert env.ego_lane == 3 and env.traffic.x[0] < env.exit_start_x
+    right = action_index(RIGHT, MAINTAIN)
+    assert right not in env.get_available_actions()
+    assert action_index(KEEP, MAINTAIN) in env.get_available_actions()
+    env.step(right)
+    assert env.traffic.target_lane[0] == 3

@@ -1,0 +1,142 @@
+"""The native vector env: world k behaves as the single env seeded seed + k, autoreset
+follows gymnasium's next-step mode, bad input raises."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import epsilon_gym  # noqa: F401  (registers the ids)
+from epsilon_gym.envs.vector import EpsilonVectorEnv
+
+IDS = [i for i in epsilon_gym.ENV_IDS]
+ACTIONS = [{"type": "semantic"}, {"type": "meta"}, {"type": "continuous"},
+           {"type": "DiscreteMetaAction"}, {"type": "ContinuousAction"},
+           {"type": "DiscreteAction"}]
+
+
+def _same(a, b, what):
+    if isinstance(a, dict):
+        assert set(a) == set(b), what
+        for k in a:
+            _same(a[k], b[k], f"{what}.{k}")
+        return
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=what)
+
+
+def _row(info: dict, k: int) -> dict:
+    """World k's entries of a vector info dict (the masked keys dropped)."""
+    return {key: (_row(v, k) if isinstance(v, dict) else v[k])
+            for key, v in info.items() if not key.startswith("_")}
+
+
+def _compare(env_id: str, config: dict, num_envs: int, steps: int, seed: int) -> int:
+    """Step the vector env and num_envs single envs with the same actions; every output of
+    world k must equal single env k's (across autoresets). Returns the number of resets."""
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                       config=config)
+    singles = [gym.make(env_id, config=config).unwrapped for _ in range(num_envs)]
+    obs, info = vec.reset(seed=seed)
+    for k, env in enumerate(singles):
+        o, i = env.reset(seed=seed + k)
+        _same(obs[k], o, f"{env_id} reset obs world {k}")
+        row = _row(info, k)
+        row.pop("action"), i.pop("action")
+        _same(row, i, f"{env_id} reset info world {k}")
+    space = vec.single_action_space
+    space.seed(seed)
+    resets, pending = 0, [False] * num_envs
+    for t in range(steps):
+        actions = np.stack([np.asarray(space.sample()) for _ in range(num_envs)])
+        obs, rew, term, trunc, info = vec.step(actions)
+        for k, env in enumerate(singles):
+            if pending[k]:  # the vector world autoresets now: the single env resets
+                o, i = env.reset()
+                pending[k] = False
+                resets += 1
+                assert rew[k] == 0.0 and not term[k] and not trunc[k]
+                _same(obs[k], o, f"{env_id} autoreset obs world {k} step {t}")
+                continue
+            o, r, te, tr, i = env.step(actions[k])
+            what = f"{env_id} world {k} step {t}"
+            _same(obs[k], o, what + " obs")
+            assert (rew[k], term[k], trunc[k]) == (r, te, tr), what
+            row = _row(info, k)
+            row.pop("action"), i.pop("action")
+            _same(row, i, what + " info")
+            pending[k] = bool(te or tr)
+    vec.close()
+    return resets
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_world_k_is_the_single_env_seeded_seed_plus_k(env_id):
+    resets = _compare(env_id, {"duration": 4.0}, num_envs=3, steps=12, seed=5)
+    assert resets >= 3  # every world timed out once and was reset
+
+
+@pytest.mark.parametrize("action", ACTIONS, ids=[a["type"] for a in ACTIONS])
+def test_every_action_type_batches(action):
+    _compare("epsilon_gym/Highway-v0", {"duration": 3.0, "action": action}, num_envs=2,
+             steps=7, seed=1)
+
+
+@pytest.mark.parametrize("obs", ["Kinematics", "OccupancyGrid", "TimeToCollision"])
+def test_highway_env_observations_batch(obs):
+    config = {"duration": 3.0, "observation": {"type": obs},
+              "action": {"type": "DiscreteMetaAction"}}
+    _compare("epsilon_gym/Merge-v0", config, num_envs=2, steps=4, seed=2)
+
+
+def test_spaces_shapes_and_info_masks():
+    vec = gym.make_vec("epsilon_gym/CutIn-v0", num_envs=4,
+                       vectorization_mode="vector_entry_point")
+    assert isinstance(vec, EpsilonVectorEnv)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (4, 7, 7) and obs.dtype == np.float32
+    assert vec.observation_space.shape == (4, 7, 7) and vec.action_space.shape == (4,)
+    obs, rew, term, trunc, info = vec.step(vec.action_space.sample())
+    assert rew.shape == term.shape == trunc.shape == (4,)
+    assert info["_speed"].all() and info["rewards"]["_collision_reward"].all()
+    assert info["distance_to_goal"].shape == (4,)
+
+
+def test_autoreset_next_step():
+    vec = gym.make_vec("epsilon_gym/Highway-v0", num_envs=2,
+                       vectorization_mode="vector_entry_point", config={"duration": 1.0})
+    vec.reset(seed=3)
+    _, _, _, trunc, _ = vec.step(np.array([1, 1]))
+    assert not trunc.any()
+    _, _, _, trunc, _ = vec.step(np.array([1, 1]))
+    assert trunc.all()
+    obs, rew, term, trunc, info = vec.step(np.array([1, 1]))
+    assert (rew == 0).all() and not term.any() and not trunc.any()
+    assert (info["time"] == 0).all()  # the reset worlds
+
+
+def test_reset_mask_resets_only_those_worlds():
+    vec = gym.make_vec("epsilon_gym/Highway-v0", num_envs=3,
+                       vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    vec.step(np.array([1, 1, 1]))
+    _, info = vec.reset(options={"reset_mask": np.array([False, True, False])})
+    assert info["_time"].tolist() == [False, True, False]
+    assert vec.unwrapped.world.time.tolist() == [0.5, 0.0, 0.5]
+
+
+def test_bad_input_raises():
+    with pytest.raises(ValueError, match="num_envs"):
+        gym.make_vec("epsilon_gym/Highway-v0", num_envs=0,
+                     vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match="LidarObservation"):
+        gym.make_vec("epsilon_gym/Highway-v0", num_envs=2,
+                     vectorization_mode="vector_entry_point",
+                     config={"observation": {"type": "LidarObservation"}})
+    vec = gym.make_vec("epsilon_gym/Highway-v0", num_envs=2,
+                       vectorization_mode="vector_entry_point")
+    vec.reset(seed=0)
+    with pytest.raises(ValueError):
+        vec.step(np.array([1, 9]))
+    with pytest.raises(ValueError, match="seed"):
+        vec.reset(seed=[1, 2, 3])
