@@ -12,7 +12,9 @@ from epsilon_gym.planners.eudm import EudmConfig
 
 def test_drifts_are_flagged_and_lane_keepers_are_not():
     c = EudmConfig()
-    drift, keep, _ = _observe(c, range(3000, 3006))
+    # 10 seeds: the false-positive rate of lane keepers is about 0.9 %, so fewer seeds
+    # estimate it too loosely for the 1 % bound
+    drift, keep, _ = _observe(c, range(3000, 3010))
     assert len(drift) >= 5 and len(keep) > 500
     # by the end of its drift (before the commit) nearly every cut-in driver is branched on
     assert np.mean(drift >= c.cfb.branch_prob) >= 0.8, drift
