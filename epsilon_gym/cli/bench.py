@@ -8,8 +8,6 @@ Examples::
     epsilon-gym bench vec --num-envs 1,16,64,256 --steps 100 --json docs/bench_vec.json
     epsilon-gym bench planner --planners eudm,mpdm --json docs/bench_planner.json
     OMP_NUM_THREADS=1 taskset -c 0 epsilon-gym bench ssc --env epsilon_gym/Highway-v0
-    epsilon-gym bench calibration --seeds 7000-7029 --noise 0.2,0.01
-    epsilon-gym bench quality --envs Highway-v0,CutIn-v0 --agents eudm,idm --episodes 50
     epsilon-gym bench stress --agents eudm,eudm+ssc --episodes 24 --records stress_records
 """
 

@@ -7,11 +7,9 @@ Examples::
     epsilon-gym train dagger --dataset runs/demos --out runs/dagger --expert eudm
     epsilon-gym train ppo --env epsilon_gym/Highway-v0 --out runs/ppo --timesteps 100000
     epsilon-gym train ppo --out runs/ppo64 --n-envs 64            # 64 worlds in one batched env
-    epsilon-gym train ppo --out runs/ppo_sp --n-envs 2 --vec subproc
     epsilon-gym train ppo --out runs/ppo --resume                # continue from the last checkpoint
     epsilon-gym train ppo --out runs/bc_ppo --init-from runs/bc/model.zip
     epsilon-gym train sac --out runs/sac                          # continuous actions
-    epsilon-gym train ppo --out runs/ppo_c --env-config '{"action": {"type": "continuous"}}'
 """
 
 from __future__ import annotations
