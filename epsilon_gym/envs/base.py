@@ -129,6 +129,7 @@ class EpsilonEnv(WorldOwner, AbstractEnv):
         shape = self.world.batch_shape
         self._stats = StepStats.empty(shape)
         self._route_status = kernel.route_status(self.world, self._route, np.array(False))
+        self._terms = self._reward_terms()
         self._scene_cache = None
         self._episode_over = False
         self.action_type.reset_worlds(np.array(True))
@@ -196,6 +197,7 @@ class EpsilonEnv(WorldOwner, AbstractEnv):
         self.enable_auto_render = False
         self._route_status = kernel.route_status(world, self._route,
                                                  kernel.truncated(world, self.config))
+        self._terms = self._reward_terms()
         self._scene_cache = None
 
     # ---- reward / termination / info ------------------------------------------------------
@@ -203,21 +205,22 @@ class EpsilonEnv(WorldOwner, AbstractEnv):
     def offroad(self) -> bool:
         return bool(kernel.offroad(self.world))
 
+    def _reward_terms(self) -> dict[str, np.ndarray]:
+        """The reward terms of the state after the last step (or reset), computed once."""
+        return kernel.reward_terms(self.world, self._stats, self._route_status, self.config,
+                                   self.main_lanes_count)
+
     def _rewards(self, action) -> dict[str, float]:
-        terms = kernel.reward_terms(self.world, self._stats, self._route_status, self.config,
-                                    self.main_lanes_count)
-        return {k: float(v) for k, v in terms.items()}
+        return {k: float(v) for k, v in self._terms.items()}
 
     def _reward(self, action) -> float:
-        terms = kernel.reward_terms(self.world, self._stats, self._route_status, self.config,
-                                    self.main_lanes_count)
-        return float(kernel.reward(terms, self.config))
+        return float(kernel.reward(self._terms, self.config))
 
     def _is_terminated(self) -> bool:
         return bool(kernel.terminated(self.world, self._route_status, self.config))
 
     def _is_truncated(self) -> bool:
-        return self.time >= self.config["duration"] - 1e-9
+        return bool(kernel.truncated(self.world, self.config))
 
     def _info(self, obs, action=None) -> dict:
         self.world.time = np.array(float(self.time))
