@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -206,3 +207,49 @@ def random_scenes(n: int, seed: int = 0, lanes: int = 4, vehicles: int = 15,
             target = c if ok_b and ok_a else None
         out.append((scene, make_decision(scene, target_lane=target)))
     return out
+
+
+def tick_snapshots(env_ids: Sequence[str], seeds: Sequence[int] = (0, 1), steps: int = 40,
+                   every: int = 4) -> list[tuple[RoadGeometry, Any]]:
+    """(road, Traffic copy) pairs taken from seeded episodes of ``env_ids`` (random semantic
+    actions, numpy reference tick) every ``every`` policy steps: real traffic states (lane
+    changes, merges, trucks, crashes) on which the compiled and the numpy tick are compared."""
+    import gymnasium as gym
+
+    from .traffic.backend import numpy_reference
+
+    out = []
+    with numpy_reference():
+        for env_id in env_ids:
+            env = gym.make(env_id)
+            try:
+                for seed in seeds:
+                    env.reset(seed=seed)
+                    env.action_space.seed(seed)
+                    base = env.unwrapped
+                    for k in range(steps):
+                        if k % every == 0:
+                            out.append((base.geometry, base.traffic.copy()))
+                        _, _, term, trunc, _ = env.step(env.action_space.sample())
+                        if term or trunc:
+                            break
+            finally:
+                env.close()
+    return out
+
+
+def stack_traffic(trs: Sequence[Any]) -> Any:
+    """Unbatched ``Traffic``s of equal N stacked into one (B, N) batch (shared fields
+    broadcast first)."""
+    from .traffic.state import Traffic
+
+    return Traffic(**{f.name: np.stack([np.broadcast_to(getattr(t, f.name), t.x.shape)
+                                        for t in trs]) for f in dataclasses.fields(Traffic)})
+
+
+def snapshot_batches(snaps: Sequence[tuple[RoadGeometry, Any]]) -> list[tuple[RoadGeometry, Any]]:
+    """``tick_snapshots`` of one env grouped by vehicle count, stacked as (B, N) batches."""
+    groups: dict[int, list[Any]] = {}
+    for _, tr in snaps:
+        groups.setdefault(tr.n, []).append(tr)
+    return [(snaps[0][0], stack_traffic(g)) for g in groups.values() if len(g) > 1]

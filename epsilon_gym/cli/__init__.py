@@ -2,9 +2,9 @@
 
 Subcommands: ``run`` (a short episode with a built-in agent, summary and GIF), ``bench``
 (``env``, ``planner``, ``ssc``, ``calibration``, ``quality``), ``evaluate`` (leaderboard runs),
-``collect`` (expert demonstrations) and ``train`` (bc, dagger, ppo, dqn, sac). Each lives in its
-own module, which defines ``add_arguments(parser)`` and ``main(args) -> int``; they are imported
-only when used.
+``collect`` (expert demonstrations), ``train`` (bc, dagger, ppo, dqn, sac) and ``study`` (a
+training study's runs and report). Each lives in its own module, which defines
+``add_arguments(parser)`` and ``main(args) -> int``; they are imported only when used.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ COMMANDS = {
     "evaluate": ("epsilon_gym.cli.evaluate", "evaluate agents on seed suites; write a leaderboard"),
     "collect": ("epsilon_gym.cli.collect", "collect expert demonstrations as a Minari dataset"),
     "train": ("epsilon_gym.cli.train", "train bc, dagger, ppo, dqn or sac agents"),
+    "study": ("epsilon_gym.cli.study",
+              "a training study of learners vs the expert: run it, then report on it"),
 }
 
 

@@ -37,6 +37,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="episodes per chunk, the unit of parallelism and resume (default: 10)")
     parser.add_argument("--dataset-id", default="", metavar="ID",
                         help="Minari dataset id (default: epsilon_gym/<scenario>/<agent>-v0)")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="STD",
+                        help="DART: execute the expert action plus Gaussian noise of this std "
+                             "(clipped to the action space; continuous actions only) while "
+                             "recording the clean expert action (default: 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -47,7 +51,7 @@ def main(args: argparse.Namespace) -> int:
 
     spec = CollectSpec(agent=args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed,
                        env_config=env_config(args), chunk_size=args.chunk_size,
-                       dataset_id=args.dataset_id)
+                       dataset_id=args.dataset_id, noise=args.noise)
     try:
         path = collect(spec, args.out, workers=args.workers, resume=args.resume,
                        progress=not args.no_progress)

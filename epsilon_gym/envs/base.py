@@ -99,22 +99,32 @@ class EpsilonEnv(WorldOwner, AbstractEnv):
         """The ego's navigation goal (None: none), from the config and ``self.geometry``."""
         return None
 
-    def _new_world(self) -> World:
-        """Spawn an unbatched world from ``self.np_random`` (the geometry must be built)."""
+    def _draw_spawn(self, perception: bool = True) -> tuple[Spawn, int]:
+        """Draw an unbatched world from ``self.np_random`` (the geometry must be built): its
+        spawn (styles and intentions as arrays) and its event key. ``tr.lane`` is set by the
+        caller from the lane frame (``_new_world``). ``perception``: also seed the perception
+        noise generator (a world without ``perceive()`` skips it; the draws are the same)."""
         seeds = self.np_random.integers(0, 2**63 - 1, size=3)
-        self._perception_rng = np.random.default_rng(int(seeds[0]))
+        if perception:
+            self._perception_rng = np.random.default_rng(int(seeds[0]))
         spawn = self._spawn()
-        tr = spawn.traffic
-        frame = lane_frame(self.geometry, tr)
-        tr.lane = frame.nearest.copy()
-        n = tr.n
+        n = spawn.traffic.n
         intentions = spawn.intentions
         if intentions is None or len(intentions) != n:
             intentions = np.full(n, KEEP, dtype=np.int64)
-        return World(geometry=self.geometry, traffic=tr, frame=frame,
-                     styles=np.asarray(spawn.styles), intentions=np.asarray(intentions),
-                     scenario=spawn.scenario, time=np.array(0.0), ticks=np.array(0),
-                     key=np.array(int(seeds[1]), dtype=np.uint64), progress=np.array(0.0))
+        return Spawn(spawn.traffic, np.asarray(spawn.styles), np.asarray(intentions),
+                     spawn.scenario), int(seeds[1])
+
+    def _new_world(self) -> World:
+        """Spawn an unbatched world from ``self.np_random`` (the geometry must be built)."""
+        spawn, key = self._draw_spawn()
+        tr = spawn.traffic
+        frame = lane_frame(self.geometry, tr)
+        tr.lane = frame.nearest.copy()
+        return World(geometry=self.geometry, traffic=tr, frame=frame, styles=spawn.styles,
+                     intentions=spawn.intentions, scenario=spawn.scenario, time=np.array(0.0),
+                     ticks=np.array(0), key=np.array(key, dtype=np.uint64),
+                     progress=np.array(0.0))
 
     def _reset(self) -> None:
         self.geometry, road = self._build_road()

@@ -180,6 +180,8 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "truck_length": _range(5, 30, "truck length (m)"),
     "truck_speed": _interval(1, 40, "truck desired speed (m/s)"),
     "assertive_rate": _num(0, 1),
+    "incident_rate": _num(0, 1),  # probability per episode of a driver who stops
+    "incident_distance": _interval(0, 1000, "distance (m)"),
     "exit_distance": _interval(50, 5000, "distance (m)"),
     "deceleration_length": _num(20, 1000),  # [m]
     "exit_rate": _num(0, 1),

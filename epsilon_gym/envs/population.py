@@ -84,7 +84,7 @@ def _lane_positions(rng: np.random.Generator, n: int, h: float, behind_fraction:
     back = ego_x - (first + np.cumsum(gaps[:n_back]) - gaps[0])
     if not own_lane:
         back = back - rng.uniform(0.0, 0.5) * h
-    fit = int(np.sum(back > ROAD_START_MARGIN))  # back is decreasing: its first ``fit`` fit
+    fit = np.count_nonzero(back > ROAD_START_MARGIN)  # back is decreasing: its first ``fit`` fit
     if fit < n_back:
         n_back, back = fit, back[:fit]
     front = ego_x + first + np.cumsum(gaps[n_back:]) - gaps[n_back] if n > n_back else np.zeros(0)
@@ -120,31 +120,34 @@ def spawn_population(
     """
     v_lim = road.lanes[main_lanes[0]].speed_limit
     h = mean_spawn_gap(v_lim, density)
-    lanes = rng.choice(main_lanes, size=count) if count else np.zeros(0, dtype=int)
-    xs, ls = [], []
-    for lane in main_lanes:
-        n = int(np.sum(lanes == lane))
-        if n == 0:
-            continue
-        xs.append(_lane_positions(rng, n, h, behind_fraction, lane == ego_lane, ego_x))
-        ls.append(np.full(n, lane))
+    # rng.choice(main_lanes, size=count), rng.choice(styles, p=...) and the per-style
+    # rng.uniform below are drawn the way Generator draws them (same draws, same values),
+    # without its argument checks
+    lane_idx = (rng.integers(0, len(main_lanes), size=count) if count
+                else np.zeros(0, dtype=np.int64))
+    counts = np.bincount(lane_idx, minlength=len(main_lanes)).tolist()
+    xs = [_lane_positions(rng, n, h, behind_fraction, lane == ego_lane, ego_x)
+          for lane, n in zip(main_lanes, counts, strict=True) if n]
     x = np.concatenate(xs) if xs else np.zeros(0)
-    lane_ids = np.concatenate(ls).astype(int) if ls else np.zeros(0, dtype=int)
+    lane_ids = np.repeat(np.asarray(main_lanes, dtype=int), counts)  # grouped by lane
     m = len(x)
 
     weights = np.array([style_weights.get(s, 0.0) for s in STYLE_NAMES], dtype=float)
-    styles = rng.choice(len(STYLE_NAMES), size=m, p=weights / weights.sum())
-    params = {k: np.empty(m) for k in ("v0", "a", "b", "T", "s0", "delta", "politeness",
-                                       "b_safe", "lc_threshold", "lookahead_time")}
-    for i, name in enumerate(STYLE_NAMES):
-        sel = styles == i
-        st = STYLES[name]
-        for k in params:
-            if k == "v0":
-                lo, hi = st["v0_factor"]
-                params[k][sel] = v_lim * rng.uniform(lo, hi, size=sel.sum())
-            else:
-                params[k][sel] = st[k]
+    if not (weights.min() >= 0 and weights.sum() > 0):
+        raise ValueError(f"style_weights = {style_weights!r}: weights >= 0, not all 0, over "
+                         f"{list(STYLE_NAMES)} expected")
+    cdf = np.cumsum(weights / weights.sum())
+    cdf /= cdf[-1]
+    styles = cdf.searchsorted(rng.random(m), side="right")
+    keys = ("v0", "a", "b", "T", "s0", "delta", "politeness", "b_safe", "lc_threshold",
+            "lookahead_time")  # v0 (row 0) is drawn below, per style
+    table = np.array([[0.0] * len(STYLE_NAMES)]
+                     + [[STYLES[name][k] for name in STYLE_NAMES] for k in keys[1:]])
+    params = dict(zip(keys, table[:, styles], strict=True))  # rows of one (P, m) array
+    lo, hi = np.array([STYLES[name]["v0_factor"] for name in STYLE_NAMES]).T
+    order = np.argsort(styles, kind="stable")  # style by style: one U(lo, hi) draw per style
+    by_style = styles[order]
+    params["v0"][order] = v_lim * (lo[by_style] + (hi - lo)[by_style] * rng.random(m))
     speed = params["v0"] * rng.uniform(0.85, 1.0, size=m)
     # MOBIL decisions every lc_delay (1 s) on two phases, 0.5 s apart (see traffic.sim)
     lc_timer = 0.5 * rng.integers(0, 2, size=m)
@@ -153,31 +156,31 @@ def spawn_population(
         x, speed = _heavy_and_assertive(rng, trucks, assertive_rate, x, lane_ids, ego_x, speed,
                                         params, styles, length, width)
 
-    def with_ego(ego_value, arr):
-        return np.concatenate([[ego_value], arr])
-
     ys = np.empty(m)
     heading = np.empty(m)
-    for lane in set(lane_ids.tolist()):
-        sel = lane_ids == lane
-        xx, yy, hh = to_cartesian(road.lanes[lane], x[sel] - road.lanes[lane].points[0, 0], 0.0)
-        ys[sel], heading[sel] = yy, hh
+    end = 0
+    for lane, n in zip(main_lanes, counts, strict=True):
+        end += n
+        if n:
+            sel = slice(end - n, end)
+            xx, yy, hh = to_cartesian(road.lanes[lane], x[sel] - road.lanes[lane].points[0, 0],
+                                      0.0)
+            ys[sel], heading[sel] = yy, hh
     ex, ey, eh = to_cartesian(road.lanes[ego_lane], ego_x - road.lanes[ego_lane].points[0, 0], 0.0)
-    tr = make_traffic(
-        m + 1,
-        x=with_ego(ego_x, x), y=with_ego(float(ey), ys), heading=with_ego(float(eh), heading),
-        speed=with_ego(ego_speed, speed), lane=with_ego(ego_lane, lane_ids),
-        target_lane=with_ego(ego_lane, lane_ids), lc_timer=with_ego(0.0, lc_timer),
-        mobil=with_ego(False, np.ones(m, dtype=bool)),
-        length=with_ego(CAR_LENGTH, length), width=with_ego(2.0, width),
-        **{k: with_ego(EGO_PARAMS[k] if k != "v0" else ego_desired_speed, v)
-           for k, v in params.items()},
-    )
-    for k in ("b_max", "gap_offset", "lc_delay"):
-        getattr(tr, k)[0] = EGO_PARAMS[k]
+    tr = make_traffic(m + 1)  # the ego at 0, then the others; the rest keeps the defaults
+    ego = dict(x=ego_x, y=float(ey), heading=float(eh), speed=ego_speed, lane=ego_lane,
+               target_lane=ego_lane, lc_timer=0.0, mobil=False, length=CAR_LENGTH, width=2.0,
+               **{k: EGO_PARAMS[k] if k != "v0" else ego_desired_speed for k in params},
+               **{k: EGO_PARAMS[k] for k in ("b_max", "gap_offset", "lc_delay")})
+    others = dict(x=x, y=ys, heading=heading, speed=speed, lane=lane_ids, target_lane=lane_ids,
+                  lc_timer=lc_timer, length=length, width=width, **params)
+    for k, v in ego.items():
+        getattr(tr, k)[0] = v
+    for k, v in others.items():
+        getattr(tr, k)[1:] = v
     if gap_speeds:
         tr.speed = _gap_speeds(tr)
-    return tr, with_ego(-1, styles).astype(int)
+    return tr, np.concatenate([[-1], styles]).astype(int)
 
 
 
@@ -221,13 +224,13 @@ def _gap_speeds(tr: Traffic) -> np.ndarray:
     """Each vehicle's speed [m/s] capped, front to back along its lane, at (gap - s0) / T and
     at the speed from which it reaches its leader's (capped) speed braking at ``b`` within the
     bumper gap (gap [m] to the vehicle ahead; spawn time only)."""
-    speed = np.array(tr.speed)
-    for lane in np.unique(tr.lane):
-        sel = np.flatnonzero(tr.lane == lane)
-        order = sel[np.argsort(-tr.x[sel])]  # front first
-        for lead, i in zip(order[:-1], order[1:], strict=True):
-            room = max(tr.x[lead] - tr.x[i] - 0.5 * (tr.length[lead] + tr.length[i]) - tr.s0[i],
-                       0.0)
-            speed[i] = min(speed[i], room / tr.T[i],
-                           float(np.sqrt(speed[lead] ** 2 + 2.0 * tr.b[i] * room)))
-    return speed
+    speed = np.array(tr.speed).tolist()  # Python floats: the loop is sequential
+    x, length, s0, T, b, lane = (np.asarray(a).tolist()
+                                 for a in (tr.x, tr.length, tr.s0, tr.T, tr.b, tr.lane))
+    order = np.lexsort((-np.asarray(tr.x), tr.lane)).tolist()  # by lane, front first
+    for lead, i in zip(order[:-1], order[1:], strict=True):
+        if lane[lead] != lane[i]:
+            continue
+        room = max(x[lead] - x[i] - 0.5 * (length[lead] + length[i]) - s0[i], 0.0)
+        speed[i] = min(speed[i], room / T[i], math.sqrt(speed[lead] ** 2 + 2.0 * b[i] * room))
+    return np.array(speed, dtype=float)

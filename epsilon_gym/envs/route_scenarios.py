@@ -1,8 +1,8 @@
 """The route scenarios: Exit, LaneDrop and RampMerge (docs/design/envs.md, "Route scenarios").
 
-Each has a ``Route`` the ego must complete in dense traffic with slow trucks; the road depends
-on the config only (vector envs share it), episodes differ by the ego's start x. Scenario
-ticks are batch-generic (batch shape ``()`` or ``(B,)``), masked array updates only.
+Each has a ``Route`` the ego must complete in dense traffic with slow trucks and cut-ins; the
+road depends on the config only (vector envs share it), episodes differ by the ego's start x.
+Scenario ticks are batch-generic (batch shape ``()`` or ``(B,)``), masked array updates only.
 """
 
 from __future__ import annotations
@@ -19,10 +19,9 @@ from ..traffic.neighbours import take_lane, take_vehicle
 from ..traffic.road import LANE_WIDTH, Lane, RoadGeometry, straight_highway
 from ..traffic.scene import Route
 from ..traffic.sim import LANE_CHANGE_REACH
-from ..traffic.state import KEEP, LEFT, make_traffic
-from .base import EpsilonEnv
-from .population import Trucks, check_population_fits, spawn_population
-from .scenarios import ROAD_LENGTH, MergeEnv
+from ..traffic.state import KEEP, LEFT, Traffic, make_traffic
+from .population import CAR_LENGTH, Trucks, check_population_fits, spawn_population
+from .scenarios import ROAD_LENGTH, CutInEnv, CutInState, MergeEnv
 from .world import Spawn, World
 
 ROOM_BEHIND = 600.0  # [m] road behind the ego's earliest start, for the traffic behind it
@@ -92,20 +91,119 @@ def keep_safe_changes(world: World) -> None:
     tr.target_lane = np.where(moving & unsafe, lane, tgt)
 
 
-class RouteScenarioEnv(EpsilonEnv):
+def clear_crashed(world: World) -> None:
+    """Take the other drivers who crashed (into each other) out of the simulation (event
+    ``cleared``), so that a crash never blocks the ego's route for the rest of the episode."""
+    tr = world.traffic
+    gone = tr.active & tr.crashed & (np.arange(tr.n) > 0)
+    if np.any(gone):
+        tr.active = tr.active & ~gone
+        world.record("cleared", gone)
+        world.refresh_frame()
+
+
+@dataclass
+class RouteState(CutInState):
+    """Per vehicle (``batch + (N,)``): the cut-in state, ``incident_gap`` [m], how far ahead
+    of the ego the driver who stops is chosen (the same in every slot; NaN: no incident), and
+    ``stopped`` (that driver, once chosen)."""
+
+    incident_gap: np.ndarray
+    stopped: np.ndarray
+
+
+class RouteScenarioEnv(CutInEnv):
     """Shared parts: the population with trucks (``truck_rate`` on ``TRUCK_LANES`` from the
-    right) and assertive drivers (``assertive_rate``), the ego start x drawn from the config's
-    distance range ``DISTANCE_KEY`` [m] before the scenario's anchor x (``_anchor_x``)."""
+    right) and assertive drivers (``assertive_rate``), CutIn-v0's drift-then-commit cut-ins
+    into the ego's lane by a share ``cut_in_rate`` of the cars (none into ``_no_cut_in_lane``),
+    the ego start x drawn from the config's distance range ``DISTANCE_KEY`` [m] before the
+    scenario's anchor x (``_anchor_x``), and with probability ``incident_rate`` an incident:
+    once the ego is ``incident_distance`` behind a driver in ``_incident_zone``, it stops."""
 
     DISTANCE_KEY = ""
     TRUCK_LANES = 2  # trucks spawn on this many rightmost main lanes
+    CUT_IN_ROOM = 10.0  # [m] bumper gap a cutter needs ahead of it, to the ego's leader
+    INCIDENT_DECEL = 4.0  # [m/s^2] the stopping driver's braking to its stop
+    INCIDENT_WINDOW = 30.0  # [m] the stopping driver is incident_gap to this much more ahead
 
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
         cfg.update(ROUTE_DEFAULTS)
-        cfg.update({"truck_rate": 0.25, "assertive_rate": 0.3})
+        cfg.update({"truck_rate": 0.35, "assertive_rate": 0.5, "cut_in_rate": 0.2,
+                    "incident_rate": 0.5,  # probability of an incident per episode
+                    "incident_distance": [80.0, 170.0]})  # [m] ego behind the stopping driver
         return cfg
+
+    def _incident_zone(self) -> tuple[int, float, float]:
+        """The lane id and the world x range [m] in which a driver may stop."""
+        raise NotImplementedError
+
+    def _incident_gap(self, n: int) -> np.ndarray:
+        """Per-episode draw (after the rest of the spawn; none at rate 0): ``n`` copies of the
+        incident distance [m], NaN without an incident."""
+        gap, rate = np.nan, float(self.config["incident_rate"])
+        if rate > 0 and self.np_random.random() < rate:
+            gap = self.np_random.uniform(*self.config["incident_distance"])
+        return np.full(n, gap)
+
+    def _incident(self, world: World, eligible: np.ndarray) -> None:
+        """In a world with an incident not yet started, the nearest ``eligible`` driver on the
+        incident lane within the zone and incident_gap to incident_gap + ``INCIDENT_WINDOW``
+        ahead of the ego stops (event ``incident``, ``gap`` its x ahead of the ego [m]); a
+        stopped driver brakes at ``INCIDENT_DECEL`` to 0 and stays, MOBIL off."""
+        tr, frame, sc = world.traffic, world.frame, world.scenario
+        lane, x_lo, x_hi = self._incident_zone()
+        gap = sc.incident_gap[..., :1]
+        dx = tr.x - tr.x[..., :1]
+        waiting = ~np.isnan(gap) & ~np.any(sc.stopped, axis=-1, keepdims=True)
+        cand = (waiting & eligible & tr.active & (np.arange(tr.n) > 0) & (frame.nearest == lane)
+                & (np.abs(take_lane(frame.d, frame.nearest)) < 1.0) & (tr.x >= x_lo)
+                & (tr.x <= x_hi) & (dx >= gap) & (dx <= gap + self.INCIDENT_WINDOW))
+        if np.any(cand):
+            first = np.argmin(np.where(cand, dx, np.inf), axis=-1)[..., None]
+            start = cand & (np.arange(tr.n) == first)
+            sc.stopped = sc.stopped | start
+            world.record("incident", start, gap=dx)
+        if np.any(sc.stopped):
+            tr.accel_cmd = np.where(sc.stopped, -self.INCIDENT_DECEL * (tr.speed > 0),
+                                    tr.accel_cmd)
+            tr.mobil = tr.mobil & ~sc.stopped
+
+    def _no_cut_in_lane(self) -> int:
+        """The lane id no driver cuts into while the ego drives on it (-1: none)."""
+        return -1
+
+    def _cut_ins(self, tr: Traffic) -> CutInState:
+        """Fresh cut-in state: each car (no truck, not the ego) carries a cut-in with
+        probability ``cut_in_rate`` (drawn after the population)."""
+        pending = self.np_random.random(tr.n) < float(self.config["cut_in_rate"])
+        pending &= np.asarray(tr.length) <= CAR_LENGTH
+        pending[0] = False
+        return CutInState.fresh(pending)
+
+    def _route_state(self, tr: Traffic) -> RouteState:
+        """The cut-in state, then the incident draw."""
+        cut_ins = vars(self._cut_ins(tr))
+        return RouteState(**cut_ins, incident_gap=self._incident_gap(tr.n),
+                          stopped=np.zeros(tr.n, dtype=bool))
+
+    def _scenario_tick(self, world: World, dt: float) -> None:
+        """CutIn-v0's cut-ins, held back while the ego is on ``_no_cut_in_lane`` and for
+        drivers with less than ``CUT_IN_ROOM`` to the ego's leader (no crash into it)."""
+        sc, tr, frame = world.scenario, world.traffic, world.frame
+        ego_lane = world.ego_lane[..., None]
+        s_on = take_lane(frame.s, np.broadcast_to(ego_lane, tr.x.shape))  # along the ego lane
+        lead = take_lane(frame.leader[..., :1, :], ego_lane)  # the ego's leader, batch + (1,)
+        length = np.broadcast_to(tr.length, tr.x.shape)
+        room = (take_vehicle(s_on, lead, fill=np.inf) - s_on
+                - 0.5 * (take_vehicle(length, lead) + length))
+        held = sc.pending & ((ego_lane == self._no_cut_in_lane()) | (room < self.CUT_IN_ROOM))
+        sc.pending[held] = False
+        super()._scenario_tick(world, dt)
+        sc.pending[held] = True
+        self._incident(world, ~(sc.pending | sc.drifting | sc.cutting))
+        clear_crashed(world)
 
     def _anchor_x(self, config: dict) -> float:
         """World x [m] the start distances are measured to (from the config only)."""
@@ -139,9 +237,9 @@ class RouteScenarioEnv(EpsilonEnv):
 
 
 @dataclass
-class ExitState:
-    """Per vehicle (``batch + (N,)``): ``exiting``, whether the driver may take the off-ramp
-    (False: it keeps out of it; False in padded slots)."""
+class ExitState(RouteState):
+    """Per vehicle (``batch + (N,)``): the route state and ``exiting``, whether the driver
+    may take the off-ramp (False: it keeps out of it; False in padded slots)."""
 
     exiting: np.ndarray
 
@@ -149,7 +247,8 @@ class ExitState:
 class ExitEnv(RouteScenarioEnv):
     """4 lanes; the ego starts in one of the two left lanes and must take the off-ramp on the
     right (lane id ``lanes_count``): a deceleration lane beside the right lane ending at the
-    gore ``exit_distance`` ahead, then a curve away to +y. Dense traffic, trucks on the right."""
+    gore ``exit_distance`` ahead, then a curve away to +y. Dense traffic, trucks on the right.
+    Incidents stop a driver of the right main lane on the exit lane's approach."""
 
     DISTANCE_KEY = "exit_distance"
     RADIUS = 200.0  # [m] of the off-ramp's curve
@@ -157,6 +256,7 @@ class ExitEnv(RouteScenarioEnv):
     TAIL = 200.0  # [m] straight off-ramp after the curve
     END_MARGIN = 15.0  # [m] vehicles this close to the off-ramp's end leave the simulation
     HOLD_BEFORE = 50.0  # [m] non-exiting drivers keep the right lane from here to the gore
+    INCIDENT_BEFORE = (150.0, -50.0)  # [m] incident zone, before the exit lane's start
 
     @classmethod
     def default_config(cls) -> dict:
@@ -166,6 +266,7 @@ class ExitEnv(RouteScenarioEnv):
             "exit_distance": [500.0, 1200.0],  # [m] from the ego's start to the gore
             "deceleration_length": 250.0,  # [m] of the exit lane beside the right lane
             "exit_rate": 0.2,  # share of the drivers who may take the off-ramp
+            "incident_rate": 0.15,  # a stop on the exit's approach fails most routes
         })
         return cfg
 
@@ -221,12 +322,24 @@ class ExitEnv(RouteScenarioEnv):
         ego_lane = int(self.np_random.integers(2)) if lane is None else int(lane)
         ego_x = self._draw_start_x()
         tr, styles = self._population(list(range(self.main_lanes_count)), ego_lane, ego_x)
+        cut_ins = self._cut_ins(tr)
         exiting = self.np_random.random(tr.n) < float(self.config["exit_rate"])
         exiting[0] = False
-        return Spawn(tr, styles, np.full(tr.n, KEEP, dtype=np.int64), ExitState(exiting))
+        state = ExitState(**vars(cut_ins), exiting=exiting,
+                          incident_gap=self._incident_gap(tr.n),
+                          stopped=np.zeros(tr.n, dtype=bool))
+        return Spawn(tr, styles, np.full(tr.n, KEEP, dtype=np.int64), state)
+
+    def _no_cut_in_lane(self) -> int:
+        return self.main_lanes_count  # the exit lane
+
+    def _incident_zone(self) -> tuple[int, float, float]:
+        before, after = self.INCIDENT_BEFORE
+        return self.main_lanes_count - 1, self.exit_start_x - before, self.exit_start_x - after
 
     def _scenario_tick(self, world: World, dt: float) -> None:
-        tr, frame = world.traffic, world.frame
+        super()._scenario_tick(world, dt)  # cut-ins
+        tr, frame, sc = world.traffic, world.frame, world.scenario
         ramp = self.main_lanes_count
         other = tr.active & (np.arange(tr.n) > 0)
         # the end of the off-ramp: leave the simulation (no pile-up)
@@ -235,7 +348,7 @@ class ExitEnv(RouteScenarioEnv):
         # drivers who do not exit keep out of the exit lane alongside it
         hold = ((frame.nearest == ramp - 1) & (tr.x > self.exit_start_x - self.HOLD_BEFORE)
                 & (tr.x < self.gore_x) & ~world.scenario.exiting)
-        tr.mobil = np.where(other, ~hold, tr.mobil)
+        tr.mobil = np.where(other & ~(sc.drifting | sc.cutting | sc.stopped), ~hold, tr.mobil)
         keep_safe_changes(world)
         if np.any(gone):
             tr.active = tr.active & ~gone
@@ -243,14 +356,17 @@ class ExitEnv(RouteScenarioEnv):
             world.refresh_frame()
 
 
+
 class LaneDropEnv(RouteScenarioEnv):
     """A work zone: the rightmost of 4 lanes ends ``closure_distance`` ahead (an ending lane:
     its drivers merge left, polite drivers beside them let them in), a taper drawn after it.
-    The ego starts in the closing lane with probability ``start_in_closing_lane``."""
+    The ego starts in the closing lane with probability ``start_in_closing_lane``. Incidents
+    stop a driver of the lane beside the closing lane near the closure."""
 
     DISTANCE_KEY = "closure_distance"
     TAPER = 60.0  # [m] drawn length of the taper after the closure
     SPAWN_MARGIN = 20.0  # [m] no vehicle spawns on the closing lane closer to its end
+    INCIDENT_BEFORE = (200.0, -50.0)  # [m] incident zone (beside the closing lane), before it
 
     @classmethod
     def default_config(cls) -> dict:
@@ -299,42 +415,53 @@ class LaneDropEnv(RouteScenarioEnv):
         keep = ~((tr.lane == lanes - 1) & (tr.x > self.closure_x - self.SPAWN_MARGIN))
         keep[0] = True
         tr = tr.select(np.flatnonzero(keep))
-        return Spawn(tr, styles[keep], np.full(tr.n, KEEP, dtype=np.int64))
+        return Spawn(tr, styles[keep], np.full(tr.n, KEEP, dtype=np.int64), self._route_state(tr))
+
+    def _no_cut_in_lane(self) -> int:
+        return self.main_lanes_count - 1  # the closing lane
+
+    def _incident_zone(self) -> tuple[int, float, float]:
+        before, after = self.INCIDENT_BEFORE
+        return self.main_lanes_count - 2, self.closure_x - before, self.closure_x - after
 
 
 @dataclass
 class RampMergeState:
     """Per vehicle (``batch + (N,)``): the hidden ``yielding`` intention (False in padded
     slots) and the IDM ``T`` [s], ``s0`` [m], ``v0`` [m/s] a non-yielder returns to once no
-    merger is beside it."""
+    merger is beside it, and the incident's ``incident_gap`` and ``stopped`` (``RouteState``)."""
 
     yielding: np.ndarray
     T: np.ndarray
     s0: np.ndarray
     v0: np.ndarray
+    incident_gap: np.ndarray
+    stopped: np.ndarray
 
 
 class RampMergeEnv(MergeEnv, RouteScenarioEnv):
     """Merge-v0's road; the ego starts on the ramp ``ramp_distance`` before the acceleration
     lane and must merge into dense main-road traffic before its end. Main-road drivers carry a
-    hidden intention: yielders (``yield_rate``) open a gap (courtesy), the others close it."""
+    hidden intention: yielders (``yield_rate``) open a gap (courtesy), the others close it.
+    Incidents stop a driver of the right main lane just past the acceleration lane."""
 
     DISTANCE_KEY = "ramp_distance"
     TRUCK_LANES = 1
-    CLOSE_T = 0.6  # [s] a non-yielder's time headway while a merger is beside it
+    CLOSE_T = 0.4  # [s] a non-yielder's time headway while a merger is beside it
     CLOSE_S0 = 1.0  # [m] ... its minimum gap
-    CLOSE_SPEEDUP = 4.0  # [m/s] ... and how much faster it wants to go
+    CLOSE_SPEEDUP = 6.0  # [m/s] ... and how much faster it wants to go
     BESIDE = (-10.0, 40.0)  # [m] along the ramp: a merger this far behind / ahead is beside
+    INCIDENT_PAST = (0.0, 100.0)  # [m] incident zone, past the acceleration lane's end
 
     @classmethod
     def default_config(cls) -> dict:
         cfg = super().default_config()
         cfg.update({
-            "lanes_count": 3, "vehicles_count": 45, "duration": 30.0, "initial_lane_id": None,
-            "ramp_vehicles_count": 1, "merge_length": 150.0, "ego_speed": 22.0,
-            "assertive_rate": 0.0,
+            "lanes_count": 3, "vehicles_count": 60, "duration": 30.0, "initial_lane_id": None,
+            "ramp_vehicles_count": 1, "merge_length": 100.0, "ego_speed": 22.0,
+            "assertive_rate": 0.0, "cut_in_rate": 0.0,
             "ramp_distance": [150.0, 300.0],  # [m] from the ego's start to the acceleration lane
-            "yield_rate": 0.5,  # share of the main-road drivers who let a merger in
+            "yield_rate": 0.3,  # share of the main-road drivers who let a merger in
         })
         return cfg
 
@@ -345,6 +472,9 @@ class RampMergeEnv(MergeEnv, RouteScenarioEnv):
         if config["initial_lane_id"] is not None:
             raise ValueError(f"config['initial_lane_id'] = {config['initial_lane_id']!r} is "
                              "invalid: expected null (RampMerge-v0's ego starts on the ramp)")
+        if float(config["cut_in_rate"]) != 0.0:
+            raise ValueError(f"config['cut_in_rate'] = {config['cut_in_rate']!r} is invalid: "
+                             "expected 0 (RampMerge-v0 has no cut-ins: its ego is on the ramp)")
         lo, hi = config["ramp_distance"]
         if lo <= self.TRANSITION or hi > self.MERGE_X - 10.0:
             raise ValueError(
@@ -371,7 +501,8 @@ class RampMergeEnv(MergeEnv, RouteScenarioEnv):
         k = tr.n - n
         pad = np.zeros(k, dtype=bool)
         state = RampMergeState(np.concatenate([yielding, pad]), np.array(tr.T), np.array(tr.s0),
-                               np.array(tr.v0))
+                               np.array(tr.v0), self._incident_gap(tr.n),
+                               np.zeros(tr.n, dtype=bool))
         intentions = np.concatenate([np.full(n, KEEP), np.full(k, LEFT)]).astype(np.int64)
         return Spawn(tr, np.concatenate([styles, np.full(k, 1)]), intentions, state)
 
@@ -411,3 +542,10 @@ class RampMergeEnv(MergeEnv, RouteScenarioEnv):
         tr.T = np.where(stubborn, np.where(close, self.CLOSE_T, st.T), tr.T)
         tr.s0 = np.where(stubborn, np.where(close, self.CLOSE_S0, st.s0), tr.s0)
         tr.v0 = np.where(stubborn, np.where(close, st.v0 + self.CLOSE_SPEEDUP, st.v0), tr.v0)
+        self._incident(world, np.ones(tr.x.shape, dtype=bool))
+        clear_crashed(world)
+
+    def _incident_zone(self) -> tuple[int, float, float]:
+        end = self.MERGE_X + float(self.config["merge_length"])
+        lo, hi = self.INCIDENT_PAST
+        return self.main_lanes_count - 1, end + lo, end + hi

@@ -8,7 +8,7 @@ gymnasium's default (next step). Design and limits: docs/design/vector.md.
 from __future__ import annotations
 
 from dataclasses import fields, replace
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any
 
 import gymnasium as gym
@@ -17,46 +17,86 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..traffic.neighbours import lane_frame
 from ..traffic.state import Traffic, make_traffic
 from . import kernel
 from .actions import make_action_type
 from .kernel import RouteStatus, StepStats
 from .observations import make_observation_type
-from .world import World, WorldOwner, pad_vehicles
+from .world import Spawn, World, WorldOwner
 
 BATCHED_OBSERVATIONS = ("kinematics", "Kinematics", "OccupancyGrid", "TimeToCollision")
 
 
-def _pad_traffic(tr: Traffic, n: int) -> Traffic:
-    """``tr`` (M,) padded to n vehicles with inactive neutral slots."""
-    extra = make_traffic(n - tr.n, active=False, mobil=False)
-    return tr if n == tr.n else tr.concat(extra)
+@lru_cache(maxsize=32)
+def _array_fields(cls: type) -> tuple[str, ...]:
+    """The field names of the dataclass ``cls``."""
+    return tuple(f.name for f in fields(cls))
 
 
-def _stack(items: list[Any]) -> Any:
-    """Stack equal dataclasses (or arrays) of (N,) arrays into (B, N) arrays."""
+def _padded(items: list[np.ndarray], n: int, fill: Any = 0) -> np.ndarray:
+    """Unbatched (M_i,) arrays stacked into one (k, n) array, each padded with ``fill``
+    (dtype of the first item)."""
+    first = np.asarray(items[0])
+    out = np.full((len(items), n), fill, dtype=first.dtype)
+    for j, a in enumerate(items):
+        a = np.asarray(a)
+        m = a.shape[-1]
+        if m > n:
+            raise ValueError(f"a world of {m} vehicles does not fit {n} slots")
+        out[j, :m] = a
+    return out
+
+
+def _padded_dataclass(items: list[Any], n: int) -> Any:
+    """Equal dataclasses of (M_i,) arrays (or None) stacked into one of (k, n) arrays,
+    zero-padded."""
     if items[0] is None:
         return None
-    if isinstance(items[0], np.ndarray):
-        return np.stack(items)
-    return replace(items[0], **{f.name: np.stack([np.asarray(getattr(it, f.name))
-                                                  for it in items])
-                                for f in fields(items[0])
-                                if isinstance(getattr(items[0], f.name), np.ndarray)})
+    return replace(items[0], **{name: _padded([getattr(it, name) for it in items], n)
+                                for name in _array_fields(type(items[0]))
+                                if isinstance(getattr(items[0], name), np.ndarray)})
 
 
-def _write_rows(batch: Any, rows: np.ndarray, items: list[Any]) -> None:
-    """Write unbatched dataclasses ``items`` into rows ``rows`` of the batched one, in place."""
+def _padded_traffic(items: list[Traffic], padding: Traffic) -> Traffic:
+    """Unbatched worlds stacked into one (k, n) Traffic, the slots past each world's vehicles
+    taken from ``padding`` (an unbatched world of n inactive vehicles)."""
+    n, k = padding.n, len(items)
+    counts = [tr.n for tr in items]
+    if max(counts) > n:
+        raise ValueError(f"a world of {max(counts)} vehicles does not fit {n} slots")
+    out = {}
+    for name in _array_fields(Traffic):
+        pad = getattr(padding, name)
+        values = [getattr(tr, name) for tr in items]
+        first = np.asarray(values[0])
+        dtype = pad.dtype if first.dtype == pad.dtype else np.result_type(pad, first)
+        arr = np.empty((k, n), dtype=dtype)
+        arr[:] = pad
+        for j, (m, v) in enumerate(zip(counts, values, strict=True)):
+            arr[j, :m] = v
+        out[name] = arr
+    return Traffic(**out)
+
+
+def _write_rows(batch: Any, rows: np.ndarray, new: Any, num: int) -> None:
+    """Write the ``(len(rows), ...)`` arrays of the dataclass ``new`` into rows ``rows`` of
+    ``batch`` (the same dataclass over ``num`` worlds), in place."""
     if batch is None:
         return
-    for f in fields(batch):
-        arr = getattr(batch, f.name)
+    one = int(rows[0]) if len(rows) == 1 else None  # one row: basic indexing is cheaper
+    for name in _array_fields(type(batch)):
+        arr = getattr(batch, name)
         if not isinstance(arr, np.ndarray):  # a flag shared by every world
             continue
-        if not arr.flags.writeable:  # a broadcast view: give the batch its own array
-            arr = np.array(arr)
-            setattr(batch, f.name, arr)
-        arr[rows] = np.stack([np.asarray(getattr(it, f.name)) for it in items])
+        value = getattr(new, name)
+        if not arr.flags.writeable or arr.ndim != value.ndim or arr.shape[0] != num:
+            arr = np.array(np.broadcast_to(arr, (num,) + value.shape[1:]))  # its own array
+            setattr(batch, name, arr)
+        if one is None:
+            arr[rows] = value
+        else:
+            arr[one] = value[0]
 
 
 class EpsilonVectorEnv(WorldOwner, VectorEnv):
@@ -98,6 +138,7 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.n_slots = self._slot_count()
+        self._padding = make_traffic(self.n_slots, active=False, mobil=False)
         self.action_type = make_action_type(self, cfg["action"])
         self.observation_type = make_observation_type(self, cfg["observation"])
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
@@ -129,44 +170,43 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         return np.minimum(float(self.config["ego_desired_speed"]), limits)
 
     # ---- spawning ----------------------------------------------------------------------------
-    def _spawn_world(self, i: int, seed: int | None) -> World:
+    def _spawn_world(self, i: int, seed: int | None) -> tuple[Spawn, int]:
+        """World i's next spawn and event key, drawn from its own generator (seeded anew when
+        ``seed`` is given), exactly as the single env's ``_new_world`` draws them."""
         if seed is not None or self._rngs[i] is None:
             self._rngs[i], _ = seeding.np_random(seed)
         self.template._np_random = self._rngs[i]
-        w = self.template._new_world()
-        n = self.n_slots
-        w.traffic = _pad_traffic(w.traffic, n)
-        w.styles = pad_vehicles(w.styles, n, -1)
-        w.intentions = pad_vehicles(w.intentions, n, 0)
-        if w.scenario is not None:
-            w.scenario = replace(w.scenario, **{f.name: pad_vehicles(getattr(w.scenario, f.name),
-                                                                     n)
-                                                for f in fields(w.scenario)})
-        w.refresh_frame()
-        return w
+        return self.template._draw_spawn(perception=False)
 
     def _reset_rows(self, rows: np.ndarray, seeds: list[int | None]) -> None:
-        worlds = [self._spawn_world(int(i), seeds[int(i)]) for i in rows]
+        """Respawn the worlds ``rows``: their spawns padded to ``n_slots`` and stacked, one
+        lane frame for them all (a world's frame does not depend on the others)."""
+        drawn = [self._spawn_world(int(i), seeds[int(i)]) for i in rows]
+        spawns = [sp for sp, _ in drawn]
+        n = self.n_slots
+        traffic = _padded_traffic([sp.traffic for sp in spawns], self._padding)
+        frame = lane_frame(self.geometry, traffic)
+        counts = np.array([sp.traffic.n for sp in spawns])
+        traffic.lane = np.where(np.arange(n) < counts[:, None], frame.nearest, traffic.lane)
+        styles = _padded([sp.styles for sp in spawns], n, -1)
+        intentions = _padded([sp.intentions for sp in spawns], n, 0)
+        scenario = _padded_dataclass([sp.scenario for sp in spawns], n)
+        keys = [key for _, key in drawn]
         if self.world is None or len(rows) == self.num_envs:
-            stacked = World(
-                geometry=self.geometry, traffic=_stack([w.traffic for w in worlds]),
-                frame=None, styles=_stack([w.styles for w in worlds]),
-                intentions=_stack([w.intentions for w in worlds]),
-                scenario=_stack([w.scenario for w in worlds]),
-                time=np.zeros(self.num_envs), ticks=np.zeros(self.num_envs, dtype=np.int64),
-                key=np.array([w.key for w in worlds], dtype=np.uint64),
-                progress=np.zeros(self.num_envs))
-            stacked.refresh_frame()
-            self.world = stacked
+            b = self.num_envs
+            self.world = World(
+                geometry=self.geometry, traffic=traffic, frame=frame, styles=styles,
+                intentions=intentions, scenario=scenario, time=np.zeros(b),
+                ticks=np.zeros(b, dtype=np.int64), key=np.array(keys, dtype=np.uint64),
+                progress=np.zeros(b))
         else:
-            b = self.world
-            _write_rows(b.traffic, rows, [w.traffic for w in worlds])
-            b.styles[rows] = np.stack([w.styles for w in worlds])
-            b.intentions[rows] = np.stack([w.intentions for w in worlds])
-            _write_rows(b.scenario, rows, [w.scenario for w in worlds])
-            b.time[rows], b.ticks[rows], b.progress[rows] = 0.0, 0, 0.0
-            b.key[rows] = [w.key for w in worlds]
-            _write_rows(b.frame, rows, [w.frame for w in worlds])
+            w, b = self.world, self.num_envs
+            _write_rows(w.traffic, rows, traffic, b)
+            _write_rows(w.frame, rows, frame, b)
+            _write_rows(w.scenario, rows, scenario, b)
+            w.styles[rows], w.intentions[rows] = styles, intentions
+            w.time[rows], w.ticks[rows], w.progress[rows] = 0.0, 0, 0.0
+            w.key[rows] = keys
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[rows] = True
         self.action_type.reset_worlds(mask)

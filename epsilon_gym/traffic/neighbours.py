@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import backend, frame_jit
 from .frenet import frenet_on_lanes
 from .road import RoadGeometry
 from .state import Traffic
@@ -101,7 +102,15 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
-    """Project every vehicle on every lane and find its neighbours there."""
+    """Project every vehicle on every lane and find its neighbours there (the compiled kernel
+    ``frame_jit.lane_frame_jit`` unless ``backend`` selects the numpy reference)."""
+    if backend.jit_enabled():
+        return frame_jit.lane_frame_jit(road, tr)
+    return _lane_frame_numpy(road, tr)
+
+
+def _lane_frame_numpy(road: RoadGeometry, tr: Traffic) -> LaneFrame:
+    """The numpy reference of ``lane_frame``."""
     half_w = 0.5 * np.asarray(tr.width)[..., None]
     x = tr.x[..., None]
     if road.parallel_x:  # all lanes straight along +x: one fused computation for every lane

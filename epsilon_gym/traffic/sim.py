@@ -15,6 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import backend, motion_jit
 from .bicycle import MAX_STEER, bicycle_step
 from .collision import boxes_overlap
 from .idm import NO_GAP, idm_acceleration
@@ -224,7 +225,19 @@ class _Rules:
 
 
 def driver_accelerations(road: RoadGeometry, tr: Traffic, frame: LaneFrame) -> DriverDecision:
-    """IDM accelerations [m/s^2] in the current and target lanes, and MOBIL lane choices."""
+    """IDM accelerations [m/s^2] in the current and target lanes, and MOBIL lane choices (the
+    compiled kernel ``drivers_jit.driver_accelerations_jit`` unless ``backend`` selects the
+    numpy reference)."""
+    if backend.jit_enabled():
+        from .drivers_jit import driver_accelerations_jit  # compiles or loads on first use
+
+        return driver_accelerations_jit(road, tr, frame)
+    return _driver_accelerations_numpy(road, tr, frame)
+
+
+def _driver_accelerations_numpy(road: RoadGeometry, tr: Traffic,
+                                frame: LaneFrame) -> DriverDecision:
+    """The numpy reference of ``driver_accelerations``."""
     t = _Tick(road, tr, frame)
     shape, lane = t.shape, t.lane
     tgt = tr.target_lane.reshape(-1)
@@ -427,6 +440,8 @@ def step(road: RoadGeometry, tr: Traffic, dt: float,
     if frame is None:
         frame = lane_frame(road, tr)
     model = driver_accelerations(road, tr, frame)
+    if backend.jit_enabled():  # the rest of the tick by the compiled kernel
+        return TickResult(frame, motion_jit.advance_jit(tr, frame, model, dt))
     tr.target_lane = model.target_lane
     # each vehicle's MOBIL clock fires every lc_delay seconds, keeping its phase
     timer = tr.lc_timer

@@ -9,6 +9,7 @@ frame (highway-env's: x forward, y down, heading positive toward +y).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -81,10 +82,12 @@ class Traffic:
 
     def concat(self, other: Traffic) -> Traffic:
         """An unbatched world of ``self``'s vehicles followed by ``other``'s."""
-        return Traffic(**{
-            f.name: np.concatenate([np.broadcast_to(getattr(self, f.name), self.x.shape),
-                                    np.broadcast_to(getattr(other, f.name), other.x.shape)])
-            for f in fields(self)})
+        def full(tr: Traffic, name: str) -> np.ndarray:
+            v = np.asarray(getattr(tr, name))
+            return v if v.shape == tr.x.shape else np.broadcast_to(v, tr.x.shape)
+
+        return Traffic(**{f.name: np.concatenate([full(self, f.name), full(other, f.name)])
+                          for f in fields(self)})
 
     def select(self, idx) -> Traffic:
         """The vehicles ``idx`` (last axis) of every field."""
@@ -92,24 +95,43 @@ class Traffic:
                           for f in fields(self)})
 
 
+_DEFAULTS = dict(
+    x=0.0, y=0.0, heading=0.0, speed=0.0, accel=0.0, steer=0.0, lane=0, target_lane=0,
+    lc_timer=0.0, accel_cmd=np.nan, steer_cmd=np.nan, mobil=True, crashed=False, active=True,
+    length=5.0, width=2.0, v0=30.0, a=1.4, b=2.0, T=1.5, s0=2.0, delta=4.0, b_max=6.0,
+    gap_offset=0.0, politeness=0.5, lc_threshold=0.1, b_safe=2.0, lookahead_time=1.2,
+    lc_delay=1.0,
+)
+_INTS, _BOOLS = ("lane", "target_lane"), ("mobil", "crashed", "active")
+_DTYPES = {k: np.dtype(np.int64 if k in _INTS else bool if k in _BOOLS else float)
+           for k in _DEFAULTS}
+
+
+@lru_cache(maxsize=64)
+def _default_arrays(n: int) -> dict[str, np.ndarray]:
+    """Every field's default for n vehicles (read-only; ``make_traffic`` copies them)."""
+    out = {k: np.full(n, np.asarray(v, dtype=_DTYPES[k])) for k, v in _DEFAULTS.items()}
+    for arr in out.values():
+        arr.flags.writeable = False
+    return out
+
+
 def make_traffic(n: int, **values) -> Traffic:
-    """An unbatched world of n vehicles with neutral defaults, overridden by ``values``."""
-    defaults = dict(
-        x=0.0, y=0.0, heading=0.0, speed=0.0, accel=0.0, steer=0.0, lane=0, target_lane=0,
-        lc_timer=0.0, accel_cmd=np.nan, steer_cmd=np.nan, mobil=True, crashed=False, active=True,
-        length=5.0, width=2.0, v0=30.0, a=1.4, b=2.0, T=1.5, s0=2.0, delta=4.0, b_max=6.0,
-        gap_offset=0.0, politeness=0.5, lc_threshold=0.1, b_safe=2.0, lookahead_time=1.2,
-        lc_delay=1.0,
-    )
-    unknown = set(values) - set(defaults)
+    """An unbatched world of n vehicles with neutral defaults, overridden by ``values``
+    (scalars fill the n slots; an array of shape ``(..., n)`` or ``(..., 1)`` is copied,
+    broadcast along its last axis)."""
+    unknown = values.keys() - _DEFAULTS.keys()
     if unknown:
-        raise ValueError(f"unknown Traffic fields {sorted(unknown)}; allowed: {sorted(defaults)}")
-    defaults.update(values)
-    ints = {"lane", "target_lane"}
-    bools = {"mobil", "crashed", "active"}
+        raise ValueError(f"unknown Traffic fields {sorted(unknown)}; allowed: {sorted(_DEFAULTS)}")
     out = {}
-    for k, v in defaults.items():
-        dtype = np.int64 if k in ints else bool if k in bools else float
+    for k, default in _default_arrays(n).items():
+        if k not in values:
+            out[k] = default.copy()
+            continue
+        v, dtype = values[k], _DTYPES[k]
+        if isinstance(v, np.ndarray) and v.shape == (n,):
+            out[k] = v.astype(dtype)  # always a copy
+            continue
         arr = np.asarray(v, dtype=dtype)
         out[k] = np.array(np.broadcast_to(arr, arr.shape[:-1] + (n,)) if arr.ndim
                           else np.full(n, arr))

@@ -20,6 +20,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import gymnasium as gym
+import numpy as np
+
 from ..agents.episode import run_episode
 from ..atomic import move_into_place, writable_dir
 from .common import make_env, write_json
@@ -34,6 +37,7 @@ RECORDED_INFO_KEYS = (
     "time_headway", "progress", "step_progress",
 )
 REF_EPISODES = 10  # episodes (the run's first seeds) behind the dataset's reference scores
+NOISE_STREAM = 0xDA27  # second key of the DART noise generator (first: the reset seed)
 
 
 @dataclass
@@ -47,8 +51,11 @@ class CollectSpec:
     env_config: dict = field(default_factory=dict)
     chunk_size: int = 10
     dataset_id: str = ""
+    noise: float = 0.0  # DART: std of the Gaussian noise added to the executed action
 
     def __post_init__(self) -> None:
+        if not self.noise >= 0.0:
+            raise ValueError(f"--noise must be >= 0 (a standard deviation), got {self.noise}")
         if self.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {self.episodes}")
         if self.chunk_size < 1:
@@ -67,6 +74,8 @@ class CollectSpec:
         change: a kept chunk must hold exactly the seeds the new plan gives it)."""
         d = asdict(self)
         d.pop("episodes")
+        if not self.noise:
+            d.pop("noise")  # noise-free collections keep the identity they always had
         return d
 
     def chunks(self) -> list[tuple[int, int, int]]:
@@ -118,13 +127,51 @@ def _step_callback_class():
     return InfoSubsetCallback
 
 
+class ActionNoise(gym.Wrapper):
+    """DART noise: steps the env with ``action + N(0, std^2)`` clipped to the (Box) action
+    space, while the collector around it records the clean action. Its generator is reseeded
+    from each reset seed (``[seed, NOISE_STREAM]``). ``spec`` is the inner env's: the noise
+    belongs to the collection, not to the env recorded as the dataset's (eval) env."""
+
+    def __init__(self, env: gym.Env, std: float) -> None:
+        super().__init__(env)
+        if not isinstance(env.action_space, gym.spaces.Box):
+            raise ValueError(f"--noise needs a continuous (Box) action space, got "
+                             f"{env.action_space}; set --env-config "
+                             "'{\"action\": {\"type\": \"continuous\"}}' or an expert "
+                             "that drives continuous actions (eudm+ssc)")
+        self.std = float(std)
+        self.rng = np.random.default_rng(NOISE_STREAM)
+        self.executed: list[np.ndarray] = []  # the actions really applied (tests, debugging)
+
+    @property
+    def spec(self):
+        return self.env.spec
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.rng = np.random.default_rng([seed, NOISE_STREAM])
+        self.executed = []
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        space = self.env.action_space
+        noisy = np.asarray(action, dtype=space.dtype) + self.rng.normal(0.0, self.std,
+                                                                         space.shape)
+        noisy = np.clip(noisy, space.low, space.high).astype(space.dtype)
+        self.executed.append(noisy)
+        return self.env.step(noisy)
+
+
 def _metadata(spec: CollectSpec) -> dict:
+    noise = (f"; executed actions: expert action + N(0, {spec.noise}^2) noise, clipped "
+             "(recorded actions: the clean expert labels)" if spec.noise else "")
     return {
         "algorithm_name": spec.agent,
         "author": {"epsilon-gym"},
         "description": (f"{spec.agent} rolled out on {spec.env_id}; episode i reset with seed "
-                        f"{spec.seed} + i; env config {json.dumps(spec.env_config)}; infos: "
-                        f"{', '.join(RECORDED_INFO_KEYS)} and reward_<term>."),
+                        f"{spec.seed} + i; env config {json.dumps(spec.env_config)}{noise}; "
+                        f"infos: {', '.join(RECORDED_INFO_KEYS)} and reward_<term>."),
     }
 
 
@@ -159,6 +206,8 @@ def record_chunk(spec: CollectSpec, index: int, start: int, stop: int, work: Pat
         with datasets_root(tmp_root), warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             env = make_env(spec.env_id, spec.env_config)
+            if spec.noise:
+                env = ActionNoise(env, spec.noise)
             collector = minari.DataCollector(env, step_data_callback=_step_callback_class(),
                                              record_infos=True)
             agent = make_agent(spec.agent)
@@ -311,7 +360,12 @@ def _with_agent_config(spec: CollectSpec) -> CollectSpec:
     from ..agents.base import with_agent_config
 
     spec = replace(spec, env_config=with_agent_config(make_agent(spec.agent), spec.env_config))
-    make_env(spec.env_id, spec.env_config).close()  # fail fast on a bad env id / config
+    env = make_env(spec.env_id, spec.env_config)  # fail fast on a bad env id / config
+    try:
+        if spec.noise:
+            ActionNoise(env, spec.noise)  # fail fast on a discrete action space
+    finally:
+        env.close()
     return spec
 
 

@@ -12,6 +12,7 @@ import warnings
 from pathlib import Path
 
 import gymnasium as gym
+from stable_baselines3.common.callbacks import BaseCallback
 
 from .callbacks import (
     AtomicCheckpointCallback,
@@ -88,7 +89,8 @@ def _check_action_space(algo: str, env_id: str, env_config: dict, act_space: gym
                          f"has {act_space}. Set {fix} (in --hyperparams, or --env-config)")
 
 
-def _model_kwargs(algo: str, cfg: dict) -> dict:
+def model_kwargs(algo: str, cfg: dict) -> dict:
+    """The SB3 constructor kwargs of the resolved config ``cfg`` (schedules, policy kwargs)."""
     kwargs = {k: v for k, v in cfg.items() if k not in RL_WRAPPER_KEYS}
     kwargs["policy_kwargs"] = policy_kwargs(kwargs.get("policy_kwargs"))
     if "learning_rate" in kwargs:
@@ -191,10 +193,47 @@ def _new_model(cls, algo: str, cfg: dict, out: Path, venv, seed: int,
                init_from: str | None, env_id: str):
     (out / "episodes.jsonl").unlink(missing_ok=True)
     model = cls(env=venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"),
-                verbose=0, **_model_kwargs(algo, cfg))
+                verbose=0, **model_kwargs(algo, cfg))
     if init_from:
         load_init_policy(model, init_from, env_id)
     return model
+
+
+class PhaseTimes(BaseCallback):
+    """Wall and process CPU time [s] of the two phases of ``learn``: ``rollout`` from each
+    rollout's start to its end (env steps, policy inference, the buffer and its advantages, the
+    other callbacks' per-step work, checkpoints) and ``update`` from a rollout's end to the next
+    one's start or the end of training (the gradient updates and logging). CPU time tells the
+    work apart from waiting on a shared machine."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rollout_s = self.update_s = self.rollout_cpu_s = self.update_cpu_s = 0.0
+        self._mark: tuple[float, float] | None = None
+        self._in_rollout = False
+
+    def _lap(self, in_rollout: bool) -> None:
+        now = time.perf_counter(), time.process_time()
+        if self._mark is not None:
+            wall, cpu = now[0] - self._mark[0], now[1] - self._mark[1]
+            if self._in_rollout:
+                self.rollout_s, self.rollout_cpu_s = self.rollout_s + wall, self.rollout_cpu_s + cpu
+            else:
+                self.update_s, self.update_cpu_s = self.update_s + wall, self.update_cpu_s + cpu
+        self._mark, self._in_rollout = now, in_rollout
+
+    def _on_rollout_start(self) -> None:
+        self._lap(True)
+
+    def _on_rollout_end(self) -> None:
+        self._lap(False)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        self._lap(False)
+        self._mark = None
 
 
 def _callbacks(cfg: dict, out: Path, total: int, n_envs: int, progress: bool) -> list:
@@ -246,9 +285,10 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
         if model is None:
             model = _new_model(cls, algo, cfg, out, venv, seed, init_from, env_id)
         done_before = model.num_timesteps
+        phases = PhaseTimes()
         if total > model.num_timesteps:
             model.learn(total - model.num_timesteps,
-                        callback=_callbacks(cfg, out, total, n_envs, progress),
+                        callback=[phases, *_callbacks(cfg, out, total, n_envs, progress)],
                         reset_num_timesteps=not resumed, tb_log_name=algo)
     finally:
         venv.close()
@@ -256,11 +296,16 @@ def run_rl(algo: str, env_id: str, cfg: dict, out: str | Path, seed: int = 0,
     save_model(model, out / "model.zip", {"algo": algo, "env_id": env_id,
                                           "env_config": env_config, "trained_by": algo,
                                           "timesteps": int(model.num_timesteps)})
+    steps = model.num_timesteps - done_before
     metrics = {"algo": algo, "env_id": env_id, "timesteps": int(model.num_timesteps),
-               "timesteps_this_session": int(model.num_timesteps - done_before),
+               "timesteps_this_session": int(steps),
                "wall_time_s": round(wall, 1), "n_envs": n_envs,
                "vec_env": cfg.get("vec_env", "native"),
-               "steps_per_s": round((model.num_timesteps - done_before) / max(wall, 1e-9), 1),
+               "steps_per_s": round(steps / max(wall, 1e-9), 1),
+               "rollout_s": round(phases.rollout_s, 3), "update_s": round(phases.update_s, 3),
+               "rollout_cpu_s": round(phases.rollout_cpu_s, 3),
+               "update_cpu_s": round(phases.update_cpu_s, 3),
+               "rollout_steps_per_s": round(steps / max(phases.rollout_s, 1e-9), 1),
                "observation_space": str(obs_space), "action_space": str(act_space)}
     write_json(out / "metrics.json", metrics)
     return metrics

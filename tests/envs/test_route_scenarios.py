@@ -58,7 +58,8 @@ def test_ramp_merge_route_starts_off_the_goal_lanes():
     env, u = make("epsilon_gym/RampMerge-v0")
     route = u.route()
     assert route.goal_lanes == (0, 1, 2)
-    assert (route.start_x, route.end_x) == (RampMergeEnv.MERGE_X, RampMergeEnv.MERGE_X + 150.0)
+    merge_end = RampMergeEnv.MERGE_X + u.config["merge_length"]
+    assert (route.start_x, route.end_x) == (RampMergeEnv.MERGE_X, merge_end)
     assert u.ego_lane == 3 and u.ego_lane not in route.goal_lanes
     env.close()
 
@@ -138,6 +139,114 @@ def test_closing_lane_ends():
     env.close()
 
 
+@pytest.mark.parametrize("env_id, config", [
+    ("epsilon_gym/Exit-v0", {}), ("epsilon_gym/LaneDrop-v0", {"start_in_closing_lane": 0.0})])
+def test_cars_cut_in_ahead_of_the_ego(env_id, config):
+    env, u = make(env_id, seed=2, cut_in_rate=1.0, **config)
+    sc, tr = u.world.scenario, u.traffic
+    assert not sc.pending[0] and not np.any(sc.pending & (tr.length > 6.0))
+    assert sc.pending.sum() > 20
+    for _ in range(40):  # 20 s
+        env.step(1)
+        if u._episode_over:
+            break
+    kinds = [e["type"] for e in u.events]
+    assert "cut_in" in kinds or "cut_in_drift" in kinds
+    env.close()
+
+
+def test_no_cut_in_into_the_closing_lane():
+    env, u = make("epsilon_gym/LaneDrop-v0", seed=2, cut_in_rate=1.0, start_in_closing_lane=1.0)
+    pending = u.world.scenario.pending.copy()
+    for _ in range(10):  # 5 s, the ego keeps the closing lane
+        env.step(1)
+        assert u.ego_lane == 3
+    assert not any(e["type"].startswith("cut_in") for e in u.events)
+    assert np.array_equal(u.world.scenario.pending, pending)  # held back, not dropped
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_crashed_drivers_leave_the_road(env_id):
+    env, u = make(env_id, seed=1)
+    world = u.world
+    world.traffic.crashed[[4, 7]] = True
+    u._scenario_tick(world, 0.1)
+    assert not world.traffic.active[[4, 7]].any() and world.traffic.active[0]
+    assert world.traffic.active.sum() == world.traffic.n - 2
+    assert any(e["type"] == "cleared" for e in u.events)
+    env.close()
+
+
+INCIDENT_CASES = [("epsilon_gym/Exit-v0", 1, {}),
+                  ("epsilon_gym/LaneDrop-v0", 0, {"initial_lane_id": 1}),
+                  ("epsilon_gym/RampMerge-v0", 0, {})]
+
+
+def _step_until_incident(env, u, steps: int) -> dict:
+    for _ in range(steps):
+        env.step(1)
+        events = [e for e in u.events if e["type"] == "incident"]
+        if events:
+            return events[0]
+    raise AssertionError("no incident")
+
+
+@pytest.mark.parametrize("env_id, seed, config", INCIDENT_CASES)
+def test_incident_stops_a_driver_ahead_of_the_ego(env_id, seed, config):
+    env, u = make(env_id, seed=seed, incident_rate=1.0, incident_distance=[80.0, 200.0],
+                  **config)
+    sc, tr = u.world.scenario, u.traffic
+    gap = sc.incident_gap[0]
+    assert np.all(sc.incident_gap == gap) and 80.0 <= gap <= 200.0
+    event = _step_until_incident(env, u, 200)
+    i = event["vehicle"]
+    assert gap <= event["gap"] <= gap + u.INCIDENT_WINDOW  # ahead of the ego, in range
+    lane, x_lo, x_hi = u._incident_zone()
+    assert tr.lane[i] == lane and x_lo <= tr.x[i]
+    assert np.flatnonzero(sc.stopped).tolist() == [i]
+    for _ in range(15):  # 4 m/s^2 from at most 40 m/s
+        env.step(1)
+    x_stop = tr.x[i]
+    assert tr.speed[i] == 0.0 and tr.active[i] and not tr.mobil[i]
+    for _ in range(10):
+        _, _, term, trunc, _ = env.step(1)
+        if term or trunc:
+            break
+    assert tr.speed[i] == 0.0 and tr.x[i] == x_stop and tr.lane[i] == lane
+    assert sum(e["type"] == "incident" for e in u.events) == 1
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_no_incident_at_rate_zero(env_id):
+    env, u = make(env_id, seed=1, incident_rate=0.0)
+    assert np.all(np.isnan(u.world.scenario.incident_gap))
+    for _ in range(40):
+        env.step(1)
+    assert not u.world.scenario.stopped.any()
+    assert not any(e["type"] == "incident" for e in u.events)
+    env.close()
+
+
+def test_incident_in_the_vector_env_matches_the_single_env():
+    config = {"incident_rate": 1.0}
+    vec = gym.make_vec("epsilon_gym/RampMerge-v0", num_envs=2,
+                       vectorization_mode="vector_entry_point", config=config)
+    vec.reset(seed=0)
+    env, u = make("epsilon_gym/RampMerge-v0", seed=0, **config)
+    for _ in range(30):
+        vec.step(np.ones(2, dtype=np.int64))
+        env.step(1)
+    stopped = vec.unwrapped.world.scenario.stopped
+    n = u.traffic.n
+    assert u.world.scenario.stopped.any()
+    assert np.array_equal(stopped[0, :n], u.world.scenario.stopped)
+    assert stopped.sum(axis=-1).max() <= 1
+    vec.close()
+    env.close()
+
+
 def test_exit_ramp_end_deactivates():
     env, u = make("epsilon_gym/Exit-v0")
     world = u.world
@@ -191,6 +300,9 @@ def test_keep_accelerate_fails_the_route(env_id):
     ("epsilon_gym/Exit-v0", {"exit_distance": [1200.0, 500.0]}, "exit_distance"),
     ("epsilon_gym/Exit-v0", {"exit_distance": [200.0, 400.0]}, "deceleration_length"),
     ("epsilon_gym/Exit-v0", {"exit_rate": 1.5}, "exit_rate"),
+    ("epsilon_gym/Exit-v0", {"incident_rate": -0.5}, "incident_rate"),
+    ("epsilon_gym/LaneDrop-v0", {"incident_rate": 1.5}, "incident_rate"),
+    ("epsilon_gym/RampMerge-v0", {"incident_distance": [200.0, 80.0]}, "incident_distance"),
     ("epsilon_gym/Exit-v0", {"vehicles_count": 200, "behind_fraction": 0.9}, "vehicles_count"),
     ("epsilon_gym/LaneDrop-v0", {"closure_distance": [10.0, 900.0]}, "closure_distance"),
     ("epsilon_gym/LaneDrop-v0", {"start_in_closing_lane": -0.1}, "start_in_closing_lane"),
@@ -200,6 +312,7 @@ def test_keep_accelerate_fails_the_route(env_id):
     ("epsilon_gym/RampMerge-v0", {"ramp_distance": [50.0, 300.0]}, "ramp_distance"),
     ("epsilon_gym/RampMerge-v0", {"initial_lane_id": 1}, "initial_lane_id"),
     ("epsilon_gym/RampMerge-v0", {"assertive_rate": float("nan")}, "assertive_rate"),
+    ("epsilon_gym/RampMerge-v0", {"cut_in_rate": 0.3}, "cut_in_rate"),
 ])
 def test_bad_config_names_the_key(env_id, config, key):
     with pytest.raises(ValueError, match=key):

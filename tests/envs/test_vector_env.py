@@ -3,12 +3,15 @@ follows gymnasium's next-step mode, bad input raises."""
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import epsilon_gym  # noqa: F401  (registers the ids)
 from epsilon_gym.envs.vector import EpsilonVectorEnv
+from epsilon_gym.envs.world import dataclass_arrays
 
 IDS = [i for i in epsilon_gym.ENV_IDS]
 ACTIONS = [{"type": "semantic"}, {"type": "meta"}, {"type": "continuous"},
@@ -123,6 +126,39 @@ def test_reset_mask_resets_only_those_worlds():
     _, info = vec.reset(options={"reset_mask": np.array([False, True, False])})
     assert info["_time"].tolist() == [False, True, False]
     assert vec.unwrapped.world.time.tolist() == [0.5, 0.0, 0.5]
+
+
+@pytest.mark.parametrize("env_id", ["epsilon_gym/CutIn-v0", "epsilon_gym/Merge-v0",
+                                    "epsilon_gym/LaneDrop-v0"])
+def test_partial_reset_of_several_rows_spawns_the_single_env_worlds(env_id):
+    """Rows reset together (padded, one lane frame for them) hold exactly the single env's
+    world of that seed (padding slots inert); the other rows are untouched."""
+    vec = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point").unwrapped
+    vec.reset(seed=0)
+    vec.step(vec.action_space.sample())
+    before = copy.deepcopy(vec.world)
+    mask = np.array([True, False, True, True])
+    vec.reset(seed=[7, None, 9, 12], options={"reset_mask": mask})
+    w = vec.world
+    for k, seed in ((0, 7), (2, 9), (3, 12)):
+        env = gym.make(env_id).unwrapped
+        env.reset(seed=seed)
+        single, m = env.world, env.world.traffic.n
+        for name, arr in dataclass_arrays(single.traffic).items():
+            _same(getattr(w.traffic, name)[k, :m], arr, f"{env_id} world {k} traffic.{name}")
+        assert not w.traffic.active[k, m:].any()
+        for name, arr in dataclass_arrays(single.frame).items():
+            if isinstance(arr, np.ndarray):
+                _same(getattr(w.frame, name)[k, :m], arr, f"{env_id} world {k} frame.{name}")
+        _same(w.styles[k, :m], single.styles, f"{env_id} world {k} styles")
+        _same(w.intentions[k, :m], single.intentions, f"{env_id} world {k} intentions")
+        if single.scenario is not None:
+            for name, arr in dataclass_arrays(single.scenario).items():
+                _same(getattr(w.scenario, name)[k, :m], arr, f"{env_id} world {k} {name}")
+        assert w.key[k] == single.key and w.time[k] == 0.0 and w.ticks[k] == 0
+    for name, arr in dataclass_arrays(before.traffic).items():
+        _same(getattr(w.traffic, name)[1], arr[1], f"{env_id} untouched world traffic.{name}")
+    _same(w.frame.leader[1], before.frame.leader[1], f"{env_id} untouched world frame")
 
 
 def test_bad_input_raises():

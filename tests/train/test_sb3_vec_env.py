@@ -129,6 +129,66 @@ def test_ppo_learns_through_vec_monitor_and_vec_check_nan():
     venv.close()
 
 
+CRASHY = {"duration": 5, "vehicles_density": 3.0}  # 10 policy steps; crashes from step 2 on
+
+
+def test_ppo_on_the_native_vec_env_ends_with_the_parameters_of_ppo_on_dummy_vec_env(tmp_path):
+    """``train ppo --vec native`` and ``--vec dummy`` (SB3's DummyVecEnv of single envs seeded
+    s..s+3; SubprocVecEnv runs the same envs in workers) give bit-identical policies after two
+    PPO updates whose rollouts hold crashes and time-limit truncations (the bootstrap from
+    ``terminal_observation``), and the same episode log."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from epsilon_gym.train.config import resolve
+    from epsilon_gym.train.rl import model_kwargs, run_rl
+
+    models, logs = {}, {}
+    for kind in ("native", "dummy"):
+        user = {"n_envs": 4, "n_steps": 16, "vec_env": kind, "env_config": CRASHY,
+                "checkpoint_freq": 10**6}
+        cfg = resolve("ppo", ENV, user, {"n_timesteps": 2 * 16 * 4})
+        m = run_rl("ppo", ENV, cfg, tmp_path / kind, seed=3, progress=False)
+        assert m["timesteps"] == 128 and m["vec_env"] == kind
+        models[kind] = PPO.load(tmp_path / kind / "model.zip", device="cpu")
+        logs[kind] = [json.loads(x)
+                      for x in (tmp_path / kind / "episodes.jsonl").read_text().splitlines()]
+    ours, ref = models["native"].policy.state_dict(), models["dummy"].policy.state_dict()
+    assert list(ours) == list(ref)
+    for name in ours:
+        assert torch.equal(ours[name], ref[name]), name
+    venv = make_sb3_vec_env(ENV, CRASHY, 4)
+    init = PPO(env=venv, seed=3, device="cpu", **model_kwargs("ppo", cfg)).policy.state_dict()
+    venv.close()
+    assert all(init[k].shape == ours[k].shape for k in ours)
+    assert not any(torch.equal(init[k], ours[k]) for k in ours if k.endswith("weight"))
+    rows, ref_rows = logs["native"], logs["dummy"]
+    assert [(r["timesteps"], r["length"], r["success"]) for r in rows] == \
+        [(r["timesteps"], r["length"], r["success"]) for r in ref_rows]
+    # Monitor rounds returns to 6 decimals, VecMonitor keeps the float32 sum
+    np.testing.assert_allclose([r["return"] for r in rows], [r["return"] for r in ref_rows],
+                               rtol=0, atol=1e-5)
+    assert any(not r["success"] for r in rows) and any(r["success"] for r in rows)
+    assert any(r["timesteps"] < 128 and r["length"] < 10 for r in rows)
+
+
+def test_the_scale_recipe_overrides_only_the_rollout_and_update_shape():
+    from pathlib import Path
+
+    import epsilon_gym.train
+    from epsilon_gym.train.config import load_user_config, resolve
+
+    path = Path(epsilon_gym.train.__file__).parent / "hyperparams" / "ppo_scale.yml"
+    recipe = load_user_config(str(path))
+    base = resolve("ppo", ENV)
+    cfg = resolve("ppo", ENV, recipe)
+    assert cfg["n_timesteps"] == 1_000_000 and cfg["vec_env"] == "native"
+    assert cfg["n_envs"] * cfg["n_steps"] % cfg["batch_size"] == 0
+    assert {k for k in cfg if cfg[k] != base[k]} == set(recipe) - {"vec_env"}
+    assert (base["n_envs"], base["n_steps"], base["batch_size"], base["n_epochs"]) == \
+        (2, 256, 64, 10)
+
+
 def test_attributes_methods_seeds_and_options():
     native, sync = _vec("native", 2), _vec("sync", 2)
     try:
@@ -226,6 +286,8 @@ def test_train_cli_runs_ppo_on_the_native_vec_env(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["n_envs"] == 4 and metrics["timesteps"] == 128
     assert metrics["vec_env"] == "native"
+    assert metrics["rollout_s"] > 0 and metrics["update_s"] > 0
+    assert metrics["rollout_s"] + metrics["update_s"] <= metrics["wall_time_s"] + 0.1
     assert yaml.safe_load((out / "config.yml").read_text())["vec_env"] == "native"
     rows = [json.loads(x) for x in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(rows) >= 4 and all(r["length"] <= 6 for r in rows)

@@ -10,6 +10,8 @@
 # vec_env (native: one batched vector env | subproc | dummy), checkpoint_freq (env steps),
 # keep_checkpoints (newest kept; 0 = all), freeze_policy_steps (BC hand-off: train only the
 # value head for the first N steps); its own `default` and env-id sections.
+# The sections below are the published runs' settings. For 1 M steps in many worlds add
+# `--hyperparams epsilon_gym/train/hyperparams/ppo_scale.yml` (128 worlds, cheap updates).
 default: &default
   policy: MlpPolicy
   n_timesteps: 100000
