@@ -106,12 +106,8 @@ def _part_costs(road, tr, calls: int, repeats: int) -> dict[str, tuple[float, fl
     trn, trj = tr.copy(), tr.copy()
     with backend.numpy_reference():
         s_np = med(lambda: sim.step(road, trn, DT))
-    previous = backend.jit_enabled()
-    backend.set_jit(True)
-    try:
+    with backend.use_jit(True):
         out["step"] = (s_np, med(lambda: sim.step(road, trj, DT)))
-    finally:
-        backend.set_jit(previous)
     return out
 
 

@@ -4,11 +4,7 @@ functions compiled for scalars (``*_jit``, called from the compiled traffic kern
 from __future__ import annotations
 
 import numpy as np
-
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - numba is a dependency; the numpy path stays usable
-    njit = None
+from numba import njit
 
 NO_GAP = 1e9  # [m] gap used when there is no leader (its interaction term is < 1e-14 a)
 
@@ -63,10 +59,7 @@ def _interaction(v, free, gap, dv, a, two_sqrt_ab, T, s_base, b_max, gap_offset)
     return minimum_jit(maximum_jit(a * (free - ratio * ratio), -b_max), a)
 
 
-if njit is None:  # pragma: no cover
-    maximum_jit = minimum_jit = idm_free_term_jit = idm_interaction_jit = None
-else:
-    _scalar = njit(cache=True, _nrt=False, error_model="numpy")
-    maximum_jit, minimum_jit = _scalar(_maximum), _scalar(_minimum)
-    idm_free_term_jit = _scalar(_free_term)  # idm_free_term of scalars
-    idm_interaction_jit = _scalar(_interaction)  # idm_interaction of scalars
+_scalar = njit(cache=True, _nrt=False, error_model="numpy")
+maximum_jit, minimum_jit = _scalar(_maximum), _scalar(_minimum)
+idm_free_term_jit = _scalar(_free_term)  # idm_free_term of scalars
+idm_interaction_jit = _scalar(_interaction)  # idm_interaction of scalars

@@ -187,12 +187,8 @@ def test_driver_accelerations_dispatches_on_backend(snapshots):
     with backend.numpy_reference():
         frame = lane_frame(road, tr)
         ref = sim.driver_accelerations(road, tr, frame)
-    previous = backend.jit_enabled()
-    backend.set_jit(True)
-    try:
+    with backend.use_jit(True):
         got = sim.driver_accelerations(road, tr, frame)
-    finally:
-        backend.set_jit(previous)
     assert np.array_equal(got.target_lane, ref.target_lane)
     np.testing.assert_allclose(got.accel, ref.accel, rtol=0.0, atol=ACCEL_TOL)
 

@@ -131,12 +131,8 @@ def test_tied_vehicles_order_by_index():
 def test_packed_lanes_cached_and_lane_frame_dispatches(snapshots):
     road, tr = snapshots["Exit-v0"][2]
     assert packed_lanes(road) is packed_lanes(road)
-    previous = backend.jit_enabled()
-    backend.set_jit(True)
-    try:
+    with backend.use_jit(True):
         got = neighbours.lane_frame(road, tr)
-    finally:
-        backend.set_jit(previous)
     with backend.numpy_reference():
         ref = neighbours.lane_frame(road, tr)
     assert np.array_equal(got.leader, ref.leader) and np.array_equal(got.nearest, ref.nearest)
