@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--out", required=True, metavar="DIR")
     run.add_argument("--resume", action="store_true",
                      help="continue the study in --out (finished runs are skipped)")
+    run.add_argument("--workers", type=int, default=1,
+                     help="runs trained at once, one process each (default: 1)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="evaluate the final models; write results and curves")
     rep.add_argument("study", metavar="DIR", help="a folder written by `study run`")
@@ -55,7 +57,10 @@ def main(args: argparse.Namespace) -> int:
         if args.action == "run":
             plan = Plan.from_file(args.plan)
             check_seed_specs(plan)
-            dirs = run_study(plan, args.out, resume=args.resume, progress=not args.no_progress)
+            if args.workers < 1:
+                raise ValueError(f"--workers must be >= 1, got {args.workers}")
+            dirs = run_study(plan, args.out, resume=args.resume, progress=not args.no_progress,
+                             workers=args.workers)
             print(f"{len(dirs)} runs finished in {args.out}; next: epsilon-gym study report "
                   f"{args.out} --out docs/")
         else:

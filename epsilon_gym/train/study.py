@@ -368,25 +368,49 @@ def check_study_dir(root: Path, plan: Plan, resume: bool) -> None:
 
 
 def run_study(plan: Plan, out: str | os.PathLike, resume: bool = False, progress: bool = True,
-              runner: Runner = run_cli) -> list[Path]:
-    """Train every run of ``plan`` under ``out`` in order, skipping finished ones; return the
-    run dirs. ``runner`` runs one ``epsilon-gym`` command (a child process by default)."""
+              runner: Runner = run_cli, workers: int = 1) -> list[Path]:
+    """Train every run of ``plan`` under ``out``, skipping finished ones; return the run dirs.
+    ``runner`` runs one ``epsilon-gym`` command (a child process by default). With
+    ``workers`` > 1, that many runs train at once: the demos of every (env, action type)
+    first, then every run but bc+ppo, then bc+ppo (it starts from its seed's bc model); each
+    run is seeded on its own, so the results do not depend on ``workers``."""
     from tqdm import tqdm
 
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
     root = Path(out).resolve()
     check_study_dir(root, plan, resume)
     runs = plan.runs()
     done = sum(is_done(r.path(root)) for r in runs)
     with tqdm(total=len(runs), initial=done, unit="run", disable=not progress,
               desc=f"study {plan.name}") as bar:
-        for run in runs:
-            if is_done(run.path(root)):
-                continue
+        def train(run: StudyRun) -> None:
             bar.set_postfix_str(f"{run.method} {short_env(run.env_id)} {run.action_type} "
                                 f"seed {run.seed}")
             train_run(plan, root, run, runner)
             bar.update()
+
+        todo = [r for r in runs if not is_done(r.path(root))]
+        if workers == 1:
+            for run in todo:
+                train(run)
+        else:
+            groups = sorted({(r.env_id, r.action_type) for r in todo if r.method != "ppo"},
+                            key=plan.groups().index)
+            _parallel(lambda g: collect_demos(plan, root, *g, runner), groups, workers)
+            _parallel(train, [r for r in todo if r.method != "bc+ppo"], workers)
+            _parallel(train, [r for r in todo if r.method == "bc+ppo"], workers)
     return [r.path(root) for r in runs]
+
+
+def _parallel(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -> None:
+    """``fn`` over ``items`` in ``workers`` threads (each waits on its child processes); the
+    first error is raised once the others have finished."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for future in [pool.submit(fn, item) for item in items]:
+            future.result()
 
 
 def train_run(plan: Plan, root: Path, run: StudyRun, runner: Runner = run_cli) -> Path:

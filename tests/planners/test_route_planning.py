@@ -157,6 +157,26 @@ def test_passing_the_end_off_the_goal_lanes_is_prohibitive():
     assert "LCR" in [lat for lat, _ in d.sequence[:2]]
 
 
+def _route_costs(planner, speed: float) -> tuple[dict, dict]:
+    planner.reset()
+    planner.plan(make_scene([], ego_lane=1, ego_speed=speed, time=0.3, route=_route((2,), 90.0)))
+    ev, _ = planner.last_choice
+    return dict(zip(ev.names, ev.costs.route)), dict(zip(ev.names, ev.rollout.ego_lane[-1]))
+
+
+def test_heading_for_the_goal_lane_counts_only_while_moving():
+    # the ego stopped beside its goal lane: a change it never makes (it stays stopped) pays the
+    # route term in every layer; one it makes pays only until it is under way
+    route, lanes = _route_costs(EudmPlanner(), 0.0)
+    assert route["KRRRR/D"] > route["KRRRR/A"] > 0.0
+    assert lanes["KRRRR/D"] == 1 and lanes["KRRRR/A"] == 2
+    target_only = EudmPlanner(EudmConfig().replace(cost={"route_progress_speed": 0.0}))
+    route0, _ = _route_costs(target_only, 0.0)
+    assert route0["KRRRR/D"] == pytest.approx(route0["KRRRR/A"])
+    # moving, heading for the goal lane counts as being in it
+    assert _route_costs(EudmPlanner(), 15.0)[0] == pytest.approx(_route_costs(target_only, 15.0)[0])
+
+
 def _min_clearance(d, agent: int) -> float:
     """Smallest centre distance [m] between the ego and agent ``agent`` over the decision."""
     return float(np.min(np.hypot(d.ego.x - d.agents.x[:, agent], d.ego.y - d.agents.y[:, agent])))

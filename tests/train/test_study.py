@@ -109,6 +109,9 @@ def test_packaged_plan_parses_and_orders_runs():
     assert [r.method for r in first] == ["bc", "dagger", "ppo", "bc+ppo"]
     assert len({(r.env_id, r.action_type, r.seed) for r in first}) == 1
     assert Plan.from_dict(plan.to_dict()) == plan
+    small = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
+                            / "hard_routes_imitation.yml").read_text())
+    assert small.methods == ("bc", "dagger") and len(small.runs()) == 3 * 3 * 2
 
 
 @pytest.fixture(scope="module")
@@ -256,3 +259,26 @@ def test_noise_needs_continuous_actions(tmp_path):
                 tmp_path, progress=False)
     with pytest.raises(ValueError, match="--noise must be >= 0"):
         CollectSpec(agent="zero", env_id=ENV, episodes=1, noise=-0.1)
+
+
+def test_study_workers_must_be_positive(tmp_path):
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        run_study(Plan.from_dict(_plan()), tmp_path / "s", progress=False, workers=0)
+
+
+@pytest.mark.slow
+def test_study_trains_runs_in_parallel_child_processes(tmp_path):
+    from epsilon_gym.train.study import run_cli
+
+    calls = []
+
+    def runner(args, log):
+        calls.append(list(args))
+        run_cli(args, log)
+
+    plan = Plan.from_dict(_plan(methods=["bc", "bc+ppo"]))
+    run_study(plan, tmp_path, progress=False, runner=runner, workers=2)
+    assert all((r.path(tmp_path) / DONE_FILE).is_file() for r in plan.runs())
+    trains = [c[:2] for c in calls if c[0] in ("collect", "train")]
+    assert trains[0] == ["collect", "--agent"] and trains.count(["collect", "--agent"]) == 1
+    assert trains[1:] == [["train", "bc"]] * 2 + [["train", "ppo"]] * 2  # bc+ppo after bc

@@ -143,6 +143,7 @@ class CostConfig:
     route_horizon: float = 400.0  # [m] the urgency rises over this slack
     route_max_urgency: float = 3.0  # [-] cap of the urgency behind schedule
     route_miss: float = 1000.0  # [-] once, a rollout passing the route's end off its goal lanes
+    route_progress_speed: float = 2.0  # [m/s] below it, heading for a lane is not being in it
 
 
 @dataclass(frozen=True)

@@ -141,15 +141,20 @@ def navigation_cost(v: np.ndarray, direction: np.ndarray, cancel: np.ndarray,
     return np.maximum(c.cost.lc_cost_speed_floor, v) * unit
 
 
-def route_cost(ro: Rollout, targets: np.ndarray, lanes: RouteLanes,
+def route_cost(ro: Rollout, targets: np.ndarray, ends: np.ndarray, lanes: RouteLanes,
                c: EudmConfig) -> tuple[np.ndarray, np.ndarray]:
     """The route terms: per layer (H, B) the lane changes left from the lane the layer tracks
-    (``targets`` (H, B)) times ``route_base`` + ``route_lane`` x urgency (from the distance left
-    at the plan start, the same for every row: slowing down earns nothing), and per row (B,)
-    ``route_miss`` where the rollout first passes the route's end off the goal lanes."""
+    (``targets`` (H, B)), or, where the ego is slower than ``route_progress_speed`` at the
+    layer's end (sample ``ends`` (H,)), from its nearest lane if that is more (a lane change
+    makes no progress without speed), times
+    ``route_base`` + ``route_lane`` x urgency (from the distance left at the plan start, the
+    same for every row: slowing down earns nothing), and per row (B,) ``route_miss`` where the
+    rollout first passes the route's end off the goal lanes."""
     cc = c.cost
     x0 = float(ro.x[0, 0, 0])
-    n = lanes.changes[targets]
+    moving = ro.speed[ends, :, 0] >= cc.route_progress_speed
+    n = np.where(moving, lanes.changes[targets],
+                 np.maximum(lanes.changes[targets], lanes.changes[ro.ego_lane[ends]]))
     u = urgency(lanes.distance(x0), n, cc.route_lc_distance, cc.route_horizon,
                 cc.route_max_urgency)
     per_layer = n * (cc.route_base + cc.route_lane * u)
@@ -182,7 +187,7 @@ def evaluate(ro: Rollout, durations: np.ndarray, v_d: float, direction: np.ndarr
     eff_t = eff_t + c.cost.tail_speed * np.maximum(v_d - v_end[-1], 0.0)
     route_t = np.zeros_like(nav_t)
     if route is not None:
-        per_layer, miss = route_cost(ro, targets, route, c)
+        per_layer, miss = route_cost(ro, targets, ends, route, c)
         route_t = (per_layer * w).sum(0) + miss
         nav_t = nav_t + route_t
     return Costs(total=eff_t + saf_t + nav_t, efficiency=eff_t, safety=saf_t, navigation=nav_t,
