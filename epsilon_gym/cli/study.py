@@ -57,8 +57,6 @@ def main(args: argparse.Namespace) -> int:
         if args.action == "run":
             plan = Plan.from_file(args.plan)
             check_seed_specs(plan)
-            if args.workers < 1:
-                raise ValueError(f"--workers must be >= 1, got {args.workers}")
             dirs = run_study(plan, args.out, resume=args.resume, progress=not args.no_progress,
                              workers=args.workers)
             print(f"{len(dirs)} runs finished in {args.out}; next: epsilon-gym study report "
