@@ -209,6 +209,13 @@ def random_scenes(n: int, seed: int = 0, lanes: int = 4, vehicles: int = 15,
     return out
 
 
+TICK_SCENARIOS = ("Highway-v0", "CutIn-v0", "Merge-v0", "StopAndGo-v0", "Exit-v0",
+                  "LaneDrop-v0", "RampMerge-v0")  # the env ids (epsilon_gym/...) tick tests use
+# Traffic fields a tick changes (the vehicle state); the others are driver parameters
+TICK_STATE = frozenset({"x", "y", "heading", "speed", "accel", "steer", "lane", "target_lane",
+                        "lc_timer", "accel_cmd", "steer_cmd", "mobil", "crashed", "active"})
+
+
 def tick_snapshots(env_ids: Sequence[str], seeds: Sequence[int] = (0, 1), steps: int = 40,
                    every: int = 4) -> list[tuple[RoadGeometry, Any]]:
     """(road, Traffic copy) pairs taken from seeded episodes of ``env_ids`` (random semantic

@@ -10,24 +10,16 @@ import numpy as np
 import pytest
 
 from epsilon_gym.planners.eudm import EudmPlanner
-from epsilon_gym.testing import snapshot_batches, tick_snapshots
+from epsilon_gym.testing import TICK_SCENARIOS, TICK_STATE, snapshot_batches
 from epsilon_gym.traffic import backend, sim
 from epsilon_gym.traffic.drivers_jit import driver_accelerations_jit
 from epsilon_gym.traffic.neighbours import lane_frame
 from epsilon_gym.traffic.road import Lane, RoadGeometry
 from epsilon_gym.traffic.state import Traffic, make_traffic
 
-IDS = ("Highway-v0", "CutIn-v0", "Merge-v0", "StopAndGo-v0", "Exit-v0", "LaneDrop-v0",
-       "RampMerge-v0")
-STATE = {"x", "y", "heading", "speed", "accel", "steer", "lane", "target_lane", "lc_timer",
-         "accel_cmd", "steer_cmd", "mobil", "crashed", "active"}
+IDS = TICK_SCENARIOS
+STATE = TICK_STATE
 ACCEL_TOL = 1e-9  # [m/s^2]
-
-
-@pytest.fixture(scope="module")
-def snapshots() -> dict[str, list[tuple[RoadGeometry, Traffic]]]:
-    return {k: tick_snapshots([f"epsilon_gym/{k}"], seeds=(0, 1), steps=32, every=4)
-            for k in IDS}
 
 
 def _compare(road: RoadGeometry, tr: Traffic) -> sim.DriverDecision:

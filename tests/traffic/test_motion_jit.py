@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from epsilon_gym.testing import snapshot_batches, stack_traffic, tick_snapshots
+from epsilon_gym.testing import TICK_SCENARIOS, TICK_STATE, snapshot_batches, stack_traffic
 from epsilon_gym.traffic import backend, sim
 from epsilon_gym.traffic.collision import boxes_overlap
 from epsilon_gym.traffic.motion_jit import advance_jit
@@ -18,18 +18,10 @@ from epsilon_gym.traffic.neighbours import lane_frame
 from epsilon_gym.traffic.road import RoadGeometry, straight_highway
 from epsilon_gym.traffic.state import Traffic, make_traffic
 
-IDS = ("Highway-v0", "CutIn-v0", "Merge-v0", "StopAndGo-v0", "Exit-v0", "LaneDrop-v0",
-       "RampMerge-v0")
-STATE = {"x", "y", "heading", "speed", "accel", "steer", "lane", "target_lane", "lc_timer",
-         "accel_cmd", "steer_cmd", "mobil", "crashed", "active"}
+IDS = TICK_SCENARIOS
+STATE = TICK_STATE
 TOL = 1e-9
 DT = 1.0 / 15.0  # [s] the envs' simulation step
-
-
-@pytest.fixture(scope="module")
-def snapshots() -> dict[str, list[tuple[RoadGeometry, Traffic]]]:
-    return {k: tick_snapshots([f"epsilon_gym/{k}"], seeds=(0, 1), steps=32, every=4)
-            for k in IDS}
 
 
 def _compare(road: RoadGeometry, tr: Traffic) -> tuple[Traffic, np.ndarray]:
