@@ -370,10 +370,10 @@ def check_study_dir(root: Path, plan: Plan, resume: bool) -> None:
 def run_study(plan: Plan, out: str | os.PathLike, resume: bool = False, progress: bool = True,
               runner: Runner = run_cli, workers: int = 1) -> list[Path]:
     """Train every run of ``plan`` under ``out``, skipping finished ones; return the run dirs.
-    ``runner`` runs one ``epsilon-gym`` command (a child process by default). With
-    ``workers`` > 1, that many runs train at once: the demos of every (env, action type)
-    first, then every run but bc+ppo, then bc+ppo (it starts from its seed's bc model); each
-    run is seeded on its own, so the results do not depend on ``workers``."""
+    ``runner`` runs one ``epsilon-gym`` command (a child process by default). ``workers`` runs
+    train at once: the demos of every (env, action type) first, then every run but bc+ppo,
+    then bc+ppo (it starts from its seed's bc model); each run is seeded on its own, so the
+    results do not depend on ``workers``."""
     from tqdm import tqdm
 
     if workers < 1:
@@ -391,23 +391,24 @@ def run_study(plan: Plan, out: str | os.PathLike, resume: bool = False, progress
             bar.update()
 
         todo = [r for r in runs if not is_done(r.path(root))]
-        if workers == 1:
-            for run in todo:
-                train(run)
-        else:
-            groups = sorted({(r.env_id, r.action_type) for r in todo if r.method != "ppo"},
-                            key=plan.groups().index)
-            _parallel(lambda g: collect_demos(plan, root, *g, runner), groups, workers)
-            _parallel(train, [r for r in todo if r.method != "bc+ppo"], workers)
-            _parallel(train, [r for r in todo if r.method == "bc+ppo"], workers)
+        groups = sorted({(r.env_id, r.action_type) for r in todo if r.method != "ppo"},
+                        key=plan.groups().index)
+        _parallel(lambda g: collect_demos(plan, root, *g, runner), groups, workers)
+        _parallel(train, [r for r in todo if r.method != "bc+ppo"], workers)
+        _parallel(train, [r for r in todo if r.method == "bc+ppo"], workers)
     return [r.path(root) for r in runs]
 
 
 def _parallel(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -> None:
     """``fn`` over ``items`` in ``workers`` threads (each waits on its child processes); the
-    first error is raised once the others have finished."""
+    first error is raised once the others have finished. One worker: in this thread, in order
+    (an in-process runner may need the main thread, e.g. for signal handlers)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    if workers == 1:
+        for item in items:
+            fn(item)
+        return
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for future in [pool.submit(fn, item) for item in items]:
             future.result()
