@@ -8,12 +8,13 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 
-from ..planners.route import lane_change_open, route_lanes, settles_before_end, urgency
+from ..planners.route import lane_change_open, settles_before_end, urgency
 from ..traffic.ego_control import ACCELERATE, DECELERATE, EGO_PARAMS, action_index
 from ..traffic.from_scene import traffic_from_scene
 from ..traffic.idm import idm_acceleration
 from ..traffic.neighbours import lane_frame
 from ..traffic.road import RoadGeometry
+from ..traffic.route import route_lanes
 from ..traffic.scene import Scene
 from ..traffic.sim import driver_accelerations
 from ..traffic.state import KEEP, LEFT, RIGHT

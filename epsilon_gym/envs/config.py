@@ -15,7 +15,8 @@ from collections.abc import Callable
 from ..traffic.bicycle import MAX_STEER
 from ..traffic.drivers import STYLE_NAMES
 
-KINEMATIC_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h", "heading")
+KINEMATIC_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h", "heading",
+                      "route_distance", "route_changes")
 # highway-env's Vehicle.to_dict features (the Kinematics and OccupancyGrid observations)
 HIGHWAY_FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "cos_d",
                     "sin_d", "long_off", "lat_off", "ang_off")
@@ -339,7 +340,8 @@ OBSERVATION_OPTIONS: dict[str, dict[str, tuple[Callable, str]]] = {
     "kinematics": {"vehicles_count": _num(1, 64, integer=True),
                    "features": _names(KINEMATIC_FEATURES),
                    "x_range": _num(1.0, 1000.0),  # [m]
-                   "speed_range": _num(1.0, 200.0)},  # [m/s]
+                   "speed_range": _num(1.0, 200.0),  # [m/s]
+                   "route_range": _num(1.0, 10000.0)},  # [m]
     "Kinematics": KINEMATICS_OPTIONS,
     "OccupancyGrid": {"features": _names((*HIGHWAY_FEATURES, "on_road")),
                       "grid_size": _optional(_grid_size()),

@@ -27,7 +27,13 @@ from .world import Spawn, World
 ROOM_BEHIND = 600.0  # [m] road behind the ego's earliest start, for the traffic behind it
 C, S, N = LineType.CONTINUOUS_LINE, LineType.STRIPED, LineType.NONE
 ROUTE_DEFAULTS = {"route_reward": 1.0, "route_failure_reward": -1.0, "vehicles_density": 1.5,
-                  "truck_length": [12.0, 18.0], "truck_speed": [20.0, 24.0]}
+                  "truck_length": [12.0, 18.0], "truck_speed": [20.0, 24.0],
+                  # the default kinematics features plus the route's (docs/envs.md)
+                  "observation": {"type": "kinematics", "vehicles_count": 7,
+                                  "features": ["presence", "x", "y", "vx", "vy", "cos_h",
+                                               "sin_h", "route_distance", "route_changes"],
+                                  "x_range": 100.0, "speed_range": 40.0,
+                                  "route_range": 1000.0}}
 
 
 def straight_segment(net: RoadNetwork, start: str, end: str, x0: float, x1: float,

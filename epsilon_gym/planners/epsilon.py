@@ -17,6 +17,7 @@ from enum import Enum
 import numpy as np
 
 from ..traffic.road import RoadGeometry
+from ..traffic.route import route_lanes
 from ..traffic.scene import Scene, Trajectory
 from .behaviour import BehaviourPlanner
 from .control.fallback import FallbackConfig, collides, fallback_trajectory, stop_trajectory
@@ -24,7 +25,6 @@ from .control.tracker import TrackerConfig, TrackingDiagnostics, TrajectoryTrack
 from .decision import Decision
 from .eudm import cfb
 from .eudm.perception import perceive
-from .route import route_lanes
 from .ssc.planner import SscConfig, SscPlanner, SscResult, lane_keeping_decision
 
 

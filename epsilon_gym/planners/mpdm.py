@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..traffic.ego_control import ACCELERATE, target_lane_for
+from ..traffic.route import route_lanes
 from ..traffic.scene import OracleState, Scene
 from ..traffic.state import KEEP, LEFT, RIGHT
 from .behaviour import BehaviourPlanner, StageTimer
@@ -22,7 +23,7 @@ from .eudm.key_vehicles import key_world, planning_road, select_key_vehicles
 from .eudm.outcome import build_decision, evaluation, lateral_for_target, scenario_list
 from .eudm.perception import Tracker, perceive
 from .eudm.rollout import EgoPlan, plan_lanes, simulate
-from .route import lane_change_open, route_lanes, settles_before_end
+from .route import lane_change_open, settles_before_end
 
 HORIZON = 4.0  # [s] one layer
 N_INTERVALS = 4  # cost evaluated on 1 s intervals

@@ -313,6 +313,8 @@ def test_keep_accelerate_fails_the_route(env_id):
     ("epsilon_gym/RampMerge-v0", {"initial_lane_id": 1}, "initial_lane_id"),
     ("epsilon_gym/RampMerge-v0", {"assertive_rate": float("nan")}, "assertive_rate"),
     ("epsilon_gym/RampMerge-v0", {"cut_in_rate": 0.3}, "cut_in_rate"),
+    ("epsilon_gym/Exit-v0", {"observation": {"type": "kinematics", "route_range": 0}},
+     "route_range"),
 ])
 def test_bad_config_names_the_key(env_id, config, key):
     with pytest.raises(ValueError, match=key):
@@ -347,3 +349,29 @@ def test_no_lane_change_into_an_exit_lane_before_it_begins():
     assert action_index(KEEP, MAINTAIN) in env.get_available_actions()
     env.step(right)
     assert env.traffic.target_lane[0] == 3
+
+
+def test_route_features_in_the_observation():
+    """The route scenarios' default observation ends with the route features: the distance
+    to the route's end over ``route_range`` and the signed lane changes to the goal (+ right)."""
+    env, u = make("epsilon_gym/Exit-v0", initial_lane_id=1)
+    obs, info = env.reset(seed=0)
+    features = u.config["observation"]["features"]
+    dist, changes = features.index("route_distance"), features.index("route_changes")
+    assert obs[0, changes] == pytest.approx(3 / 4)  # lane 1 -> the exit lane 4
+    assert obs[0, dist] == pytest.approx(info["distance_to_goal"] / 1000.0, abs=1e-6)
+    assert set(np.round(obs[1:, changes] * 4).astype(int)) <= {0, 1, 2, 3, 4}
+    env.close()
+    env, u = make("epsilon_gym/LaneDrop-v0", start_in_closing_lane=1.0)
+    obs, _ = env.reset(seed=0)
+    assert obs[0, changes] == pytest.approx(-1 / 4)  # the closing lane: one change left
+    env.close()
+
+
+def test_route_features_are_zero_without_a_route():
+    features = ["presence", "x", "route_distance", "route_changes"]
+    env = gym.make("epsilon_gym/Highway-v0",
+                   config={"observation": {"type": "kinematics", "features": features}})
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (7, 4) and np.all(obs[:, 2:] == 0.0)
+    env.close()

@@ -15,15 +15,11 @@ from epsilon_gym.envs.scenarios import HighwayScenarioEnv
 from epsilon_gym.planners.epsilon import EpsilonPipeline
 from epsilon_gym.planners.eudm import EudmConfig, EudmPlanner
 from epsilon_gym.planners.mpdm import MpdmPlanner
-from epsilon_gym.planners.route import (
-    lane_change_open,
-    route_lanes,
-    settles_before_end,
-    urgency,
-)
+from epsilon_gym.planners.route import lane_change_open, settles_before_end, urgency
 from epsilon_gym.testing import make_decision, make_scene
 from epsilon_gym.traffic.ego_control import DECELERATE, split_action
 from epsilon_gym.traffic.road import Lane, RoadGeometry, straight_highway
+from epsilon_gym.traffic.route import route_lanes
 from epsilon_gym.traffic.scene import Route
 from epsilon_gym.traffic.state import KEEP, LEFT, RIGHT
 

@@ -11,7 +11,11 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ...traffic.route import RouteLanes, route_lanes
+from ...traffic.state import LEFT, RIGHT
 from .vehicles import MAX_SPEED, ego_lane_distance, gather, lmap, vehicle_features
+
+ROUTE_CHANGES_SCALE = 4.0  # [lane changes] route_changes is divided by this
 
 
 def nearest_first(key: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -24,18 +28,51 @@ def nearest_first(key: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
 
 class KinematicsObservation:
     """``kinematics``: the ego and its V-1 nearest vehicles within ``x_range`` [m], clipped to
-    [-1, 1]; x, vx scaled by ``x_range`` and ``speed_range``; features: docs/design/envs.md."""
+    [-1, 1]; x, vx scaled by ``x_range`` and ``speed_range``, the route features by
+    ``route_range`` [m] and ``ROUTE_CHANGES_SCALE``; features: docs/design/envs.md."""
 
     name = "kinematics"
 
     def __init__(self, env, vehicles_count=7,
                  features=("presence", "x", "y", "vx", "vy", "cos_h", "sin_h"),
-                 x_range=100.0, speed_range=40.0, **_):
+                 x_range=100.0, speed_range=40.0, route_range=1000.0, **_):
         self.env = env
         self.vehicles_count = int(vehicles_count)
         self.features = list(features)
         self.x_range = float(x_range)
         self.speed_range = float(speed_range)
+        self.route_range = float(route_range)
+        self._lanes: RouteLanes | None = None
+        self._road = None
+
+    def _route_lanes(self) -> RouteLanes | None:
+        """The owner's route on its road (None without a route), built once per road."""
+        route, road = getattr(self.env, "_route", None), self.env.geometry
+        if route is None:
+            return None
+        if self._lanes is None or self._lanes.route != route or self._road is not road:
+            self._lanes, self._road = route_lanes(route, road), road
+        return self._lanes
+
+    def _route_changes(self, order: np.ndarray) -> np.ndarray:
+        """Signed lane changes from each listed vehicle's nearest lane to the route's nearest
+        goal lane (+ to the right, - to the left, 0 in a goal lane or without a route, the
+        largest value where no goal lane can be reached), over ``ROUTE_CHANGES_SCALE``."""
+        lanes = self._route_lanes()
+        if lanes is None:
+            return np.zeros(order.shape)
+        sign = np.where(lanes.toward == RIGHT, 1.0, np.where(lanes.toward == LEFT, -1.0, 0.0))
+        n = lanes.changes.astype(float)
+        signed = np.where((sign == 0.0) & (n > 0), ROUTE_CHANGES_SCALE, sign * n)
+        return signed[gather(self.env._frame.nearest, order)] / ROUTE_CHANGES_SCALE
+
+    def _route_distance(self, x: np.ndarray, order: np.ndarray) -> np.ndarray:
+        """Each listed vehicle's distance [m] along x to the route's end (negative past it, 0
+        without a route) over ``route_range``."""
+        route = getattr(self.env, "_route", None)
+        if route is None:
+            return np.zeros(order.shape)
+        return (float(route.end_x) - gather(x, order)) / self.route_range
 
     def space(self) -> spaces.Space:
         shape = (self.vehicles_count, len(self.features))
@@ -61,6 +98,8 @@ class KinematicsObservation:
             "cos_h": lambda: np.cos(gather(h, order)),
             "sin_h": lambda: np.sin(gather(h, order)),
             "heading": lambda: gather(h, order) / np.pi,
+            "route_distance": lambda: self._route_distance(x, order),
+            "route_changes": lambda: self._route_changes(order),
         }
         # ego row: absolute velocity and lateral position on the road
         ego = {"y": (y[..., 0] - self.env.road_center_y) / road_w,

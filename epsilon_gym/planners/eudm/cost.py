@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...traffic.collision import boxes_overlap
-from ..route import RouteLanes, urgency
+from ...traffic.route import RouteLanes
+from ..route import urgency
 from .config import EudmConfig
 from .rollout import Rollout
 

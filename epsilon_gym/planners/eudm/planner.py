@@ -11,11 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...traffic.ego_control import target_lane_for
+from ...traffic.route import RouteLanes, route_lanes
 from ...traffic.scene import OracleState, Scene
 from ...traffic.state import KEEP, LEFT, RIGHT, Traffic
 from ..behaviour import BehaviourPlanner, StageTimer
 from ..decision import Decision
-from ..route import RouteLanes, lane_change_open, route_lanes, settles_before_end
+from ..route import lane_change_open, settles_before_end
 from . import cfb
 from .config import EudmConfig
 from .cost import evaluate
