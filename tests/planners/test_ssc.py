@@ -249,6 +249,18 @@ def test_blocked_lane_change_falls_back_to_lane_keeping():
     assert strict.failure in (SscFailure.INFEASIBLE_CORRIDOR, SscFailure.QP_FAILED)
 
 
+def test_blocked_later_lane_change_falls_back_to_lane_keeping():
+    """A decision that keeps the lane now but whose rollout changes lanes later (a change
+    scheduled for the next layer) into a car alongside: SSC plans lane keeping, not an
+    emergency stop (which, repeated, held the ego beside a truck until it missed its exit)."""
+    scene = make_scene([Car(0, 1.0, 20.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0, lanes=4)
+    later = dataclasses.replace(make_decision(scene, target_lane=0), target_lane=1)
+    assert later.target_lane == scene.ego.lane and np.any(later.ego.lane == 0)
+    res = SscPlanner().plan(scene, later)
+    assert res.ok and res.message.startswith("lane keeping instead")
+    assert np.all(np.abs(res.trajectory.y - 4.0) < 0.3) and res.trajectory.meta.ref_lane == 1
+
+
 def test_start_acceleration_steps_to_the_decisions_hard_braking():
     """The continuous actuator has no lag: when the behaviour planner brakes 5 m/s^2 and the
     ego does not brake yet, the plan starts braking at once (not after a jerk-limited ramp);

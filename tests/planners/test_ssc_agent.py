@@ -212,7 +212,8 @@ def test_behaviour_planner_sees_the_agents_own_target_lane(monkeypatch):
 def test_numeric_trouble_gives_a_finite_action_and_a_fallback():
     """A NaN vehicle (EUDM refuses the scene), huge perception noise, a NaN decision, an
     OverflowError from the behaviour planner, a ValueError inside SSC and a NaN ego state each
-    end in a fallback kind and a finite action, never in an exception."""
+    end in a finite action, never in an exception: a fallback kind, or for the noise a retried
+    plan."""
     import warnings
 
     from epsilon_gym.planners.epsilon import EpsilonConfig, EpsilonPipeline
@@ -249,8 +250,11 @@ def test_numeric_trouble_gives_a_finite_action_and_a_fallback():
             action, info = pipeline.step(sc)
             assert action.dtype == np.float32 and np.all(np.isfinite(action)), info
             assert np.all(np.abs(action) <= 1) and info.replanned
-            kinds.append(info.fallback)
-    assert None not in kinds
+            kinds.append(info.fallback if info.fallback or info.ssc is None else info.ssc.message)
+    # the noisy scene's decision changes lanes in its second layer: SSC retries it as lane
+    # keeping (the perceived start blocked: with the bare footprint), the others fall back
+    assert kinds[1].startswith("lane keeping instead")
+    assert None not in kinds[:1] + kinds[2:]
     assert info.numeric_error == "non-finite ego state" and info.trajectory is None
     assert np.array_equal(action, [-1.0, 0.0])
     assert cases[4][0].info.numeric_error.startswith("ValueError")

@@ -210,7 +210,7 @@ class SscPlanner:
         the grid's margins, then with the bare footprint)."""
         cfg = self.config
         tries = []
-        if cfg.lane_keeping_retry and decision.target_lane != scene.ego.lane:
+        if cfg.lane_keeping_retry and changes_lane(scene, decision):
             tries.append(("lane keeping instead of the lane change",
                           lambda: lane_keeping_decision(scene, decision), cfg.corridor, cfg.grid))
         if cfg.emergency_stop is None:
@@ -513,6 +513,13 @@ def _check_rollouts(decision: Decision, t: np.ndarray, x: np.ndarray, y: np.ndar
         if arr.shape != (len(t), m) or not np.all(np.isfinite(arr)):
             return f"decision.agents.{key} must be finite with shape ({len(t)}, {m})"
     return None
+
+
+def changes_lane(scene: Scene, decision: Decision) -> bool:
+    """Whether the decision steers to another lane now or its rollout leaves the ego's lane
+    later (a change scheduled for a later layer)."""
+    lanes = np.asarray(decision.ego.lane)
+    return decision.target_lane != scene.ego.lane or bool(np.any(lanes != scene.ego.lane))
 
 
 def lane_keeping_decision(scene: Scene, decision: Decision, settle: float = 3.0) -> Decision | None:
