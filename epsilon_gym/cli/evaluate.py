@@ -9,6 +9,7 @@ Examples::
         --env-config '{"duration": 20}' --out runs/ppo
     epsilon-gym evaluate --out runs/dev --resume ...      # continue an interrupted run
     epsilon-gym evaluate --out runs/dev --report-only     # rewrite summary/leaderboard/plots
+    epsilon-gym evaluate --out runs/dev --report-only --paired eudm   # differences to eudm
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "or agents); also done in every worker")
     parser.add_argument("--bootstrap-reps", type=int, default=2000, metavar="N",
                         help="bootstrap resamples per confidence interval (default: 2000)")
+    parser.add_argument("--paired", metavar="AGENT",
+                        help="also report every other agent's driving-score difference to "
+                        "AGENT on the same episodes (mean, 95 %% CI)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--report-only", action="store_true",
@@ -99,7 +103,8 @@ def main(args: argparse.Namespace) -> int:
         _print_lists(args.imports)
         return 0
     if args.report_only:
-        summary = write_reports(args.out, args.bootstrap_reps, plots=not args.no_plots)
+        summary = write_reports(args.out, args.bootstrap_reps, plots=not args.no_plots,
+                                paired=args.paired)
     else:
         if args.workers < 1:
             raise ValueError("--workers must be >= 1")
@@ -110,7 +115,8 @@ def main(args: argparse.Namespace) -> int:
                                workers=args.workers, backend=args.backend, resume=args.resume,
                                video=args.video, video_format=args.video_format,
                                imports=args.imports, progress=not args.no_progress,
-                               reps=args.bootstrap_reps, plots=not args.no_plots)
+                               reps=args.bootstrap_reps, plots=not args.no_plots,
+                               paired=args.paired)
         except EpisodeError as exc:
             print(f"epsilon-gym evaluate: {exc}\nThe episodes that finished are in "
                   f"{args.out}/episodes.jsonl; fix the cause (or drop that agent) and rerun with "

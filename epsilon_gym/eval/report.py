@@ -2,9 +2,10 @@
 
 Recomputed from the stored episodes, sorted by seed, so a resumed run gives the same summary.
 Groups are (agent, env_id, config_hash): means with 95 % bootstrap CIs, the driving score's IQM,
-and an ``env_id: "all"`` row per agent (stratified bootstrap). Route rates count the episodes
-with a route only (a record without the field, e.g. an older one, has none). See
-docs/design/eval.md.
+and an ``env_id: "all"`` row per agent (stratified bootstrap); with a ``paired`` reference
+agent, every other agent's driving-score difference to it on the episodes both ran. Route rates
+count the episodes with a route only (a record without the field, e.g. an older one, has none).
+See docs/design/eval.md.
 """
 
 from __future__ import annotations
@@ -99,6 +100,60 @@ def summarize(records: list[dict], reps: int = stats.DEFAULT_REPS,
                                         "method": "percentile"}})
 
 
+def paired_differences(records: list[dict], reference: str, reps: int = stats.DEFAULT_REPS,
+                       seed: int = stats.DEFAULT_SEED) -> dict:
+    """Each other agent's driving score minus ``reference``'s on the episodes both ran (same
+    scenario, config and seed): per scenario the mean difference with its 95 % bootstrap CI
+    over those seeds, and over the scenarios (each weighing the same, stratified) as
+    ``env_id: "all"``. A CI that excludes 0 separates the two agents on these seeds."""
+    scores: dict[tuple, dict[int, float]] = defaultdict(dict)
+    for r in records:
+        scores[(r["agent"], r["env_id"], r["config_hash"])][int(r["seed"])] = float(
+            r["driving_score"])
+    agents = sorted({agent for agent, _, _ in scores})
+    if reference not in agents:
+        raise ValueError(f"paired reference agent {reference!r} has no episodes here; "
+                         f"agents: {', '.join(agents)}")
+    results = []
+    for agent in agents:
+        if agent == reference:
+            continue
+        groups = []
+        for key in sorted(k for k in scores if k[0] == agent):
+            ref = scores.get((reference, *key[1:]), {})
+            seeds = sorted(set(scores[key]) & set(ref))
+            if not seeds:
+                continue
+            diff = np.array([scores[key][s] - ref[s] for s in seeds])
+            groups.append(diff)
+            results.append({"agent": agent, "env_id": key[1], "config_hash": key[2],
+                            "pairs": len(seeds),
+                            "driving_score_diff": _estimate([diff], stats.mean_stat, "pool",
+                                                            reps, seed)})
+        if len(groups) > 1:
+            results.append({"agent": agent, "env_id": ALL, "config_hash": "",
+                            "pairs": sum(len(g) for g in groups),
+                            "driving_score_diff": _estimate(groups, stats.mean_stat, "mean",
+                                                            reps, seed)})
+    return to_json_value({"reference": reference, "metric": "driving_score",
+                          "results": results})
+
+
+def _paired_markdown(paired: dict) -> list[str]:
+    ref = paired["reference"]
+    lines = [f"## Paired differences to {ref}", "",
+             f"Driving score of each agent minus {ref}'s on the same episodes (scenario, config "
+             "and seed): mean [95 % bootstrap CI]; a CI that excludes 0 separates the two.", "",
+             "| Agent | Scenario | Pairs | Driving score difference |", "|---|---|---:|---:|"]
+    rows = sorted(paired["results"], key=lambda r: (r["env_id"] != ALL, r["env_id"],
+                                                    r["agent"]))
+    for r in rows:
+        m = r["driving_score_diff"]
+        lines.append(f"| {r['agent']} | {r['env_id']} | {r['pairs']} | {_fmt(m['mean'])} "
+                     f"[{_fmt(m['ci95'][0])}, {_fmt(m['ci95'][1])}] |")
+    return lines + [""]
+
+
 def _fmt(v) -> str:
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "-"
@@ -151,6 +206,8 @@ def leaderboard_markdown(summary: dict) -> str:
             lines.append(f"| {rank} | {r['agent']} | " + " | ".join(cells)
                          + f" | {r['episodes']} |")
         lines.append("")
+    if summary.get("paired"):
+        lines += _paired_markdown(summary["paired"])
     return "\n".join(lines)
 
 
@@ -173,14 +230,18 @@ def leaderboard_csv(summary: dict) -> str:
 
 
 def write_reports(out_dir: str | Path, reps: int = stats.DEFAULT_REPS,
-                  seed: int = stats.DEFAULT_SEED, plots: bool = True) -> dict:
+                  seed: int = stats.DEFAULT_SEED, plots: bool = True,
+                  paired: str | None = None) -> dict:
     """Recompute and write summary.json, leaderboard.md/.csv (and PNG plots) from
-    ``out_dir/episodes.jsonl``. Returns the summary."""
+    ``out_dir/episodes.jsonl``; with ``paired`` (an agent name) also every other agent's
+    paired difference to it (``paired_differences``). Returns the summary."""
     out = Path(out_dir)
     records = EpisodeStore(out).load()
     if not records:
         raise ValueError(f"no episodes in {out / 'episodes.jsonl'}")
     summary = summarize(records, reps, seed)
+    if paired is not None:
+        summary["paired"] = paired_differences(records, paired, reps, seed)
     write_text(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     write_text(out / "leaderboard.md", leaderboard_markdown(summary))
     write_text(out / "leaderboard.csv", leaderboard_csv(summary))

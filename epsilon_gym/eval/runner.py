@@ -246,12 +246,13 @@ def evaluate(agents: Sequence[str], scenarios: Sequence[tuple[str, Sequence[int]
              out_dir: str | Path, workers: int | None = None, backend: str = "local",
              resume: bool = False, video: int = 0, video_format: str = "mp4",
              imports: Sequence[str] = (), progress: bool = True, reps: int | None = None,
-             plots: bool = True) -> dict:
+             plots: bool = True, paired: str | None = None) -> dict:
     """Evaluate ``agents`` on ``scenarios`` ((env_id, seeds, config) each) into ``out_dir``:
     episodes.jsonl, summary.json, leaderboard.md/.csv, plots, videos. Returns the summary.
 
     ``workers``: parallel episodes (default: one per core). ``resume``: continue the run stored
-    in a non-empty ``out_dir`` (episodes already there are not rerun)."""
+    in a non-empty ``out_dir`` (episodes already there are not rerun). ``paired``: an agent
+    the reports compare every other one with, episode by episode."""
     from . import stats
     from .backends import make_backend
     from .report import write_reports
@@ -265,8 +266,11 @@ def evaluate(agents: Sequence[str], scenarios: Sequence[tuple[str, Sequence[int]
     check_envs([env_id for env_id, _, _ in scenarios])
     check_score_info(scenarios)
     check_agents(list(dict.fromkeys(agents)))
+    if paired is not None and paired not in agents:
+        raise ValueError(f"--paired {paired!r} is not one of the agents evaluated "
+                         f"({', '.join(dict.fromkeys(agents))})")
     be = make_backend(backend, workers)
     store = prepare_out_dir(out_dir, resume)
     specs = make_specs(agents, scenarios, imports, video, Path(out_dir) / "videos", video_format)
     run_specs(specs, store, be, progress)
-    return write_reports(out_dir, reps or stats.DEFAULT_REPS, plots=plots)
+    return write_reports(out_dir, reps or stats.DEFAULT_REPS, plots=plots, paired=paired)

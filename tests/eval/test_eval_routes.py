@@ -1,4 +1,5 @@
-"""Routes in the leaderboard: hard suites, route rates with CIs, old records, route info checks."""
+"""Routes in the leaderboard: hard suites, route rates with CIs, paired differences, old
+records, route info checks."""
 
 import argparse
 import json
@@ -79,6 +80,37 @@ def test_route_rates_with_cis_count_route_episodes_only():
     assert "Route compl." not in plain_table
     header = report.leaderboard_csv(summary).splitlines()[0].split(",")
     assert {"route_completion_rate", "route_failure_rate_lo"} <= set(header)
+
+
+def test_paired_differences_use_the_seeds_both_agents_ran(tmp_path):
+    """b scores a's score + 0.1 on every seed of two scenarios (plus one seed a never ran):
+    the paired difference is exactly 0.1 with a zero-width CI, though the unpaired CIs of
+    the two agents overlap widely."""
+    rng = np.random.default_rng(1)
+    recs = []
+    for env_id in ("x/Env", "y/Env"):
+        base = rng.uniform(0.2, 0.8, 30)
+        recs += [record("a", env_id, i, float(v)) for i, v in enumerate(base)]
+        recs += [record("b", env_id, i, float(v) + 0.1) for i, v in enumerate(base)]
+        recs.append(record("b", env_id, 99, 0.0))  # no partner: left out
+    paired = report.paired_differences(recs, "a", reps=300)
+    assert paired["reference"] == "a"
+    rows = {r["env_id"]: r for r in paired["results"]}
+    assert set(rows) == {"x/Env", "y/Env", report.ALL}
+    for r in rows.values():
+        assert r["agent"] == "b" and r["driving_score_diff"]["mean"] == pytest.approx(0.1)
+        assert r["driving_score_diff"]["ci95"] == pytest.approx([0.1, 0.1])
+    assert rows["x/Env"]["pairs"] == 30 and rows[report.ALL]["pairs"] == 60
+    unpaired = {r["agent"]: r["metrics"]["driving_score"]["ci95"]
+                for r in report.summarize(recs, reps=300)["results"] if r["env_id"] == "x/Env"}
+    assert unpaired["b"][0] < unpaired["a"][1]  # the plain CIs overlap
+    with EpisodeStore(tmp_path) as store:
+        store.extend(recs)
+    summary = report.write_reports(tmp_path, reps=300, plots=False, paired="a")
+    assert summary["paired"]["results"] == paired["results"]
+    assert "## Paired differences to a" in (tmp_path / "leaderboard.md").read_text()
+    with pytest.raises(ValueError, match="'c' has no episodes here; agents: a, b"):
+        report.paired_differences(recs, "c")
 
 
 def test_old_records_without_route_fields_still_load(tmp_path):

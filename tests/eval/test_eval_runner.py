@@ -126,7 +126,9 @@ def test_bad_agent_env_suite_list_what_exists(tmp_path):
         load_suite("nope")
     with pytest.raises(ValueError, match="unknown backend"):
         make_backend("dask")
-    assert not (tmp_path / "a").exists()
+    with pytest.raises(ValueError, match=r"--paired 'eudm' is not one of the agents evaluated"):
+        evaluate([fake.AGENT], scenarios(), tmp_path / "c", imports=IMPORTS, paired="eudm")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "c").exists()
 
 
 def test_cli_errors_are_clear(capsys):
