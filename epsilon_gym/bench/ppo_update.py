@@ -57,6 +57,7 @@ def update_cost(shape: UpdateShape, repeats: int = 3, seed: int = 0) -> UpdateCo
     and rewards (values and log-probs from the policy itself), one torch thread."""
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     from ..train.common import set_torch_threads
     from ..train.config import resolve
@@ -69,7 +70,8 @@ def update_cost(shape: UpdateShape, repeats: int = 3, seed: int = 0) -> UpdateCo
     venv = make_sb3_vec_env(ENV, {}, shape.n_envs, seed=seed, monitor=False)
     try:
         model = PPO(env=venv, seed=seed, device="cpu", **model_kwargs("ppo", cfg))
-        model._setup_learn(shape.n_envs * shape.n_steps)  # the logger train() writes to
+        model.set_logger(Logger(None, []))  # train() logs to it; no SB3-* folder in the tmp dir
+        model._setup_learn(shape.n_envs * shape.n_steps)
         rng = np.random.default_rng(seed)
         buffer = model.rollout_buffer
         buffer.reset()
