@@ -206,7 +206,8 @@ class EpsilonEnv(WorldOwner, AbstractEnv):
         self.steps = int(world.ticks)
         self.enable_auto_render = False
         self._route_status = kernel.route_status(world, self._route,
-                                                 kernel.truncated(world, self.config))
+                                                 kernel.truncated(world, self.config),
+                                                 self._stats.step_progress)
         self._terms = self._reward_terms()
         self._scene_cache = None
 

@@ -76,6 +76,7 @@ def default_config() -> dict:
         "offroad_reward": -1.0,  # weight of the off-road term (0 or 1)
         "route_reward": 0.0,  # weight of the route-completed-this-step term (0 or 1)
         "route_failure_reward": 0.0,  # weight of the route-failed-this-step term (0 or 1)
+        "route_progress_reward": 0.0,  # weight of the route-progress term (per 100 m to the goal)
         "reward_speed_range": [20.0, 30.0],  # [m/s] forward speeds mapped to 0..1
         "normalize_reward": True,  # map the weighted sum linearly onto [0, 1]
         "offroad_terminal": True,  # terminate when the ego leaves the road
@@ -164,6 +165,7 @@ VALIDATORS: dict[str, tuple[Callable, str]] = {
     "offroad_reward": _weight(),
     "route_reward": _weight(),
     "route_failure_reward": _weight(),
+    "route_progress_reward": _weight(),
     "reward_speed_range": _range(0, 100, "speed (m/s)"),
     "normalize_reward": _bool(),
     "offroad_terminal": _bool(),

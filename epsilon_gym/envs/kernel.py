@@ -19,6 +19,7 @@ from .safety import ego_at_fault, leader_gap, time_to_collision
 from .world import World
 
 ROUTE_LANE_TOLERANCE = 0.5  # [m] how far the ego's body may still reach out of its goal lane
+ROUTE_PROGRESS_UNIT = 100.0  # [m] route_progress_reward is 1 per this much progress to the goal
 
 
 @dataclass(frozen=True)
@@ -47,17 +48,19 @@ class StepStats:
 @dataclass(frozen=True)
 class RouteStatus:
     """Per world: the route is completed (the ego is in a goal lane past its start), failed
-    (the ego passed its end elsewhere, or the episode ended without completing it) and the
-    distance [m] left to the point it must be reached by (inf: no route)."""
+    (the ego passed its end elsewhere, or the episode ended without completing it), the
+    distance [m] left to the point it must be reached by (inf: no route) and the ``progress``
+    [m] the last step made on that distance (all of what was left when it completed)."""
 
     completed: np.ndarray
     failed: np.ndarray
     distance_to_goal: np.ndarray
+    progress: np.ndarray
 
     @classmethod
     def none(cls, shape: tuple[int, ...]) -> RouteStatus:
         no = np.zeros(shape, dtype=bool)
-        return cls(no, no, np.full(shape, np.inf))
+        return cls(no, no, np.full(shape, np.inf), np.zeros(shape))
 
 
 def advance(world: World, frames: int, dt: float, action_tick: Callable[[], None],
@@ -109,9 +112,11 @@ def advance(world: World, frames: int, dt: float, action_tick: Callable[[], None
                      step_progress=step_progress)
 
 
-def route_status(world: World, route: Route | None, truncated: np.ndarray) -> RouteStatus:
+def route_status(world: World, route: Route | None, truncated: np.ndarray,
+                 step_progress: np.ndarray | float = 0.0) -> RouteStatus:
     """Where each world's ego stands on ``route`` after a step (``truncated``: the step ended
-    the episode by time; an uncompleted route then counts as failed)."""
+    the episode by time; an uncompleted route then counts as failed) that moved the ego
+    ``step_progress`` [m] along x (``StepStats.step_progress``; 0 at reset)."""
     if route is None:
         return RouteStatus.none(world.batch_shape)
     tr, frame, geometry = world.traffic, world.frame, world.geometry
@@ -125,7 +130,8 @@ def route_status(world: World, route: Route | None, truncated: np.ndarray) -> Ro
     completed = in_goal & (x >= route.start_x)
     failed = ~completed & ((x > route.end_x) | truncated)
     distance = np.where(completed, 0.0, np.maximum(route.end_x - x, 0.0))
-    return RouteStatus(completed, failed, distance)
+    before = np.maximum(route.end_x - (x - step_progress), 0.0)
+    return RouteStatus(completed, failed, distance, before - distance)
 
 
 def offroad(world: World) -> np.ndarray:
@@ -152,6 +158,7 @@ def reward_terms(world: World, stats: StepStats, route: RouteStatus, config: dic
         "offroad_reward": offroad(world).astype(float),
         "route_reward": route.completed.astype(float),
         "route_failure_reward": route.failed.astype(float),
+        "route_progress_reward": route.progress / ROUTE_PROGRESS_UNIT,
     }
 
 

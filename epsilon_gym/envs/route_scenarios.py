@@ -26,7 +26,9 @@ from .world import Spawn, World
 
 ROOM_BEHIND = 600.0  # [m] road behind the ego's earliest start, for the traffic behind it
 C, S, N = LineType.CONTINUOUS_LINE, LineType.STRIPED, LineType.NONE
-ROUTE_DEFAULTS = {"route_reward": 1.0, "route_failure_reward": -1.0, "vehicles_density": 1.5,
+# the reward pays progress to the goal, not speed or survival (docs/envs.md, "Route scenarios")
+ROUTE_DEFAULTS = {"route_reward": 1.0, "route_failure_reward": -1.0, "route_progress_reward": 1.0,
+                  "high_speed_reward": 0.0, "normalize_reward": False, "vehicles_density": 1.5,
                   "truck_length": [12.0, 18.0], "truck_speed": [20.0, 24.0],
                   # the default kinematics features plus the route's (docs/envs.md)
                   "observation": {"type": "kinematics", "vehicles_count": 7,

@@ -260,7 +260,7 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
             stats = StepStats(**{f.name: np.where(reset, getattr(StepStats.empty(
                 self.batch_shape), f.name), getattr(stats, f.name)) for f in fields(stats)})
         truncated = kernel.truncated(world, cfg)
-        route = kernel.route_status(world, self._route, truncated)
+        route = kernel.route_status(world, self._route, truncated, stats.step_progress)
         terminated = kernel.terminated(world, route, cfg)
         if self.max_episode_steps is not None:
             steps = np.round(world.time * cfg["policy_frequency"])

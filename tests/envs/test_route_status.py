@@ -52,3 +52,31 @@ def test_timeout_before_the_goal_is_a_route_failure_and_no_route_reports_inf():
     _, info = highway.reset(seed=0)
     assert not info["route_completed"] and not info["route_failed"]
     assert info["distance_to_goal"] == float("inf")
+
+
+def test_progress_reward_pays_the_distance_to_the_goal_and_nothing_for_waiting():
+    """A step's route progress is the distance it gained on the route's end; completing pays
+    all that was left, so every episode that reaches the goal earns the same progress reward
+    however fast, and one that stands still earns none (the route scenarios' reward is not
+    normalised: survival alone is worth 0)."""
+    env = gym.make("epsilon_gym/Exit-v0").unwrapped
+    env.reset(seed=0)
+    x0 = env.exit_start_x - 300.0
+    _place(env, 3, x0)
+    moved = _place(env, 3, x0 + 20.0)
+    again = kernel.route_status(env.world, env.route(), np.array(False), 20.0)
+    assert moved.progress == 0.0 and again.progress == np.float64(20.0)
+    done = _place(env, 4, env.exit_start_x + 10.0)
+    done = kernel.route_status(env.world, env.route(), np.array(False), 30.0)
+    assert done.completed and done.progress == env.gore_x - (env.exit_start_x + 10.0 - 30.0)
+    terms = kernel.reward_terms(env.world, env._stats, done, env.config, env.main_lanes_count)
+    assert terms["route_progress_reward"] == done.progress / kernel.ROUTE_PROGRESS_UNIT
+    assert not env.config["normalize_reward"] and env.config["high_speed_reward"] == 0.0
+    _place(env, 3, x0)
+    still = kernel.route_status(env.world, env.route(), np.array(False), 0.0)
+    idle = kernel.reward_terms(env.world, kernel.StepStats.empty(()), still, env.config,
+                               env.main_lanes_count)
+    assert kernel.reward(idle, env.config) == 0.0  # no crash, no progress: no reward
+    highway = gym.make("epsilon_gym/Highway-v0").unwrapped
+    _, info = highway.reset(seed=0)
+    assert info["rewards"]["route_progress_reward"] == 0.0  # no route: no term
