@@ -240,12 +240,14 @@ def test_ppo_trains_with_subproc_vec_env():
     """Subprocesses import the package through the "module:id" form of the env id."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     vec = make_vec_env("epsilon_gym:epsilon_gym/Highway-v0", n_envs=2, seed=0,
                        vec_env_cls=SubprocVecEnv, env_kwargs={"config": {"duration": 5}})
     try:
         model = PPO("MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, seed=0, verbose=0)
+        model.set_logger(Logger(None, []))  # no SB3-* folder in the temp dir
         model.learn(total_timesteps=128)
         assert model.num_timesteps >= 128
     finally:

@@ -111,10 +111,12 @@ def test_terminal_observation_is_the_last_obs_and_the_next_obs_a_reset_obs():
 
 def test_ppo_learns_through_vec_monitor_and_vec_check_nan():
     from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import Logger
 
     venv = VecCheckNan(make_sb3_vec_env(ENV, TINY, 8, seed=0), raise_exception=True)
     assert isinstance(venv.venv, VecMonitor) and isinstance(venv.unwrapped, Sb3VecEnv)
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.set_logger(Logger(None, []))  # no SB3-* folder in the temp dir
     model.learn(256)
     assert model.num_timesteps == 256
     assert len(model.ep_info_buffer) >= 8  # VecMonitor's info["episode"] reached SB3
