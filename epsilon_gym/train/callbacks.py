@@ -86,9 +86,19 @@ def prune_checkpoints(folder: str | Path, keep: int) -> None:
         p.unlink(missing_ok=True)
 
 
+def episode_success(info: dict) -> bool:
+    """Whether an episode whose last step gave ``info`` succeeded: it completed its route, or
+    it ran into the time limit without a route to fail (a time-out fails a route), and the ego
+    did not crash."""
+    if info.get("crashed", False) or info.get("route_failed", False):
+        return False
+    return bool(info.get("route_completed", False) or info.get("TimeLimit.truncated", False))
+
+
 class EpisodeLogCallback(BaseCallback):
     """Appends one JSON line per finished episode (timesteps, return, length, success) to
-    ``path``, flushed and fsynced; ``success`` = truncated by the time limit without a crash."""
+    ``path``, flushed and fsynced; ``success`` = the route completed, or (without a route)
+    truncated by the time limit, without a crash (the driving score's success)."""
 
     def __init__(self, path: str | Path) -> None:
         super().__init__()
@@ -105,8 +115,7 @@ class EpisodeLogCallback(BaseCallback):
                 ep = info["episode"]
                 row = {"timesteps": int(self.num_timesteps), "return": float(ep["r"]),
                        "length": int(ep["l"]),
-                       "success": bool(info.get("TimeLimit.truncated", False)
-                                       and not info.get("crashed", False))}
+                       "success": episode_success(info)}
                 append_line(self.file, json.dumps(row))
         return True
 

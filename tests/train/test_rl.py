@@ -7,7 +7,7 @@ from stable_baselines3 import PPO
 from epsilon_gym.agents import make_agent
 from epsilon_gym.cli import main as cli_main
 from epsilon_gym.train.bc import run_bc
-from epsilon_gym.train.callbacks import checkpoints
+from epsilon_gym.train.callbacks import checkpoints, episode_success
 from epsilon_gym.train.config import resolve
 from epsilon_gym.train.rl import run_rl
 
@@ -127,3 +127,13 @@ def test_off_policy_runs_and_resumes_with_replay_buffer(tmp_path, algo, extra):
     obs, info = env.reset(seed=0)
     agent.reset(env, seed=0)
     assert env.action_space.contains(agent.act(obs, info))
+
+
+def test_episode_success_is_the_route_when_there_is_one():
+    timeout = {"TimeLimit.truncated": True, "crashed": False}
+    assert episode_success(timeout)  # no route: surviving the time limit
+    assert not episode_success({**timeout, "crashed": True})
+    assert not episode_success({**timeout, "route_completed": False, "route_failed": True})
+    assert episode_success({"route_completed": True, "route_failed": False, "crashed": False})
+    assert not episode_success({"route_completed": False, "route_failed": True})  # passed end
+    assert not episode_success({"crashed": True})
