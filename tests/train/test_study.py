@@ -114,7 +114,8 @@ def test_packaged_plan_parses_and_orders_runs():
     assert small.methods == ("bc", "dagger") and len(small.runs()) == 3 * 3 * 2
     ppo = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                           / "hard_routes_ppo_exit.yml").read_text())
-    assert [(r.method, r.env_id) for r in ppo.runs()] == [("ppo", "epsilon_gym/Exit-v0")]
+    assert [r.method for r in ppo.runs()] == ["bc", "ppo", "bc+ppo"]
+    assert {r.env_id for r in ppo.runs()} == {"epsilon_gym/Exit-v0"}
     assert ppo.budgets.ppo_steps == 1_000_000
 
 
