@@ -1,6 +1,7 @@
 """The ppo/dqn/sac hyperparameter files are rl-zoo3 files: rl-zoo3 trains from them unchanged,
 and ``epsilon-gym train`` resolves the same values from them."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -67,7 +68,9 @@ def test_rl_zoo3_trains_from_the_ppo_file_unchanged(tmp_path):
            "--conf-file", str(conf), "-n", "256", "-f", str(tmp_path), "--seed", "0",
            "--eval-freq", "-1", "--num-threads", "1",
            "--hyperparams", "n_envs:1", "n_steps:128"]
-    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    env = {**os.environ, "TMPDIR": str(tmp_path)}  # SB3's logger folder lands in tmp_path
+    done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                          env=env)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert conf.read_text() == before
     run = tmp_path / "ppo" / "epsilon_gym-Highway-v0_1"
