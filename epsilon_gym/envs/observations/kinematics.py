@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from ...traffic.route import RouteLanes, route_lanes
+from ...traffic.route import route_lanes
 from ...traffic.state import LEFT, RIGHT
 from .vehicles import MAX_SPEED, ego_lane_distance, gather, lmap, vehicle_features
 
@@ -42,29 +42,31 @@ class KinematicsObservation:
         self.x_range = float(x_range)
         self.speed_range = float(speed_range)
         self.route_range = float(route_range)
-        self._lanes: RouteLanes | None = None
-        self._road = None
+        self._signed: tuple[object, object, np.ndarray] | None = None  # (route, road, table)
 
-    def _route_lanes(self) -> RouteLanes | None:
-        """The owner's route on its road (None without a route), built once per road."""
+    def _signed_changes(self) -> np.ndarray | None:
+        """Per lane id of the owner's road, the signed lane changes to the route's nearest goal
+        lane (+ to the right, - to the left, 0 in a goal lane, ``ROUTE_CHANGES_SCALE`` where
+        the lane links lead to none) over ``ROUTE_CHANGES_SCALE``; None without a route. Built
+        once per route and road."""
         route, road = getattr(self.env, "_route", None), self.env.geometry
         if route is None:
             return None
-        if self._lanes is None or self._lanes.route != route or self._road is not road:
-            self._lanes, self._road = route_lanes(route, road), road
-        return self._lanes
+        if self._signed is None or self._signed[0] != route or self._signed[1] is not road:
+            lanes = route_lanes(route, road)
+            sign = np.where(lanes.toward == RIGHT, 1.0,
+                            np.where(lanes.toward == LEFT, -1.0, 0.0))
+            n = lanes.changes.astype(float)
+            table = np.where((sign == 0.0) & (n > 0), ROUTE_CHANGES_SCALE, sign * n)
+            self._signed = (route, road, table / ROUTE_CHANGES_SCALE)
+        return self._signed[2]
 
     def _route_changes(self, order: np.ndarray) -> np.ndarray:
-        """Signed lane changes from each listed vehicle's nearest lane to the route's nearest
-        goal lane (+ to the right, - to the left, 0 in a goal lane or without a route, the
-        largest value where no goal lane can be reached), over ``ROUTE_CHANGES_SCALE``."""
-        lanes = self._route_lanes()
-        if lanes is None:
+        """``_signed_changes`` of each listed vehicle's nearest lane (0 without a route)."""
+        table = self._signed_changes()
+        if table is None:
             return np.zeros(order.shape)
-        sign = np.where(lanes.toward == RIGHT, 1.0, np.where(lanes.toward == LEFT, -1.0, 0.0))
-        n = lanes.changes.astype(float)
-        signed = np.where((sign == 0.0) & (n > 0), ROUTE_CHANGES_SCALE, sign * n)
-        return signed[gather(self.env._frame.nearest, order)] / ROUTE_CHANGES_SCALE
+        return table[gather(self.env._frame.nearest, order)]
 
     def _route_distance(self, x: np.ndarray, order: np.ndarray) -> np.ndarray:
         """Each listed vehicle's distance [m] along x to the route's end (negative past it, 0
