@@ -99,6 +99,47 @@ def _write_rows(batch: Any, rows: np.ndarray, new: Any, num: int) -> None:
             arr[one] = value[0]
 
 
+def _take_rows(batch: Any, rows: np.ndarray, num: int) -> Any:
+    """A copy of the dataclass ``batch`` (or None) over ``num`` worlds holding only the worlds
+    ``rows``: every array with the batch axis is indexed, other fields are kept."""
+    if batch is None:
+        return None
+    return replace(batch, **{
+        name: getattr(batch, name)[rows] for name in _array_fields(type(batch))
+        if isinstance(getattr(batch, name), np.ndarray) and getattr(batch, name).ndim
+        and getattr(batch, name).shape[0] == num})
+
+
+def _world_rows(world: World, rows: np.ndarray, num: int) -> World:
+    """The worlds ``rows`` of a batch of ``num`` worlds, as a batch of their own (copies)."""
+    out = _take_rows(world, rows, num)
+    out.traffic = _take_rows(world.traffic, rows, num)
+    out.frame = _take_rows(world.frame, rows, num)
+    out.scenario = _take_rows(world.scenario, rows, num)
+    return out
+
+
+class _RowsOwner(WorldOwner):
+    """The vector env seen through some of its worlds (``world``: those rows only), as an
+    observation type's owner: what a partial reset observes. Everything but the world is the
+    vector env's."""
+
+    def __init__(self, env: EpsilonVectorEnv) -> None:
+        self._env = env
+        self.world: World | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._env, name)
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.world.batch_shape
+
+    @property
+    def ego_lane(self) -> np.ndarray:
+        return self.world.ego_lane
+
+
 class EpsilonVectorEnv(WorldOwner, VectorEnv):
     """``num_envs`` worlds of the scenario ``env_class`` (an ``EpsilonEnv`` subclass) with
     ``config``, stepped together. Observations ``(B, V, F)`` (the kinematics types), rewards,
@@ -141,6 +182,13 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         self._padding = make_traffic(self.n_slots, active=False, mobil=False)
         self.action_type = make_action_type(self, cfg["action"])
         self.observation_type = make_observation_type(self, cfg["observation"])
+        # a partial reset observes the reset worlds alone where the observation of a world
+        # reads only its World (not the action type's per-world state)
+        self._rows_owner = _RowsOwner(self)
+        self._rows_observation = (
+            make_observation_type(self._rows_owner, cfg["observation"])
+            if getattr(self.observation_type, "world_only", False) else None)
+        self._obs: np.ndarray | None = None  # the last observation returned
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.world: World | None = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
@@ -237,11 +285,29 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         rows = np.flatnonzero(mask)
         self._reset_rows(rows, seeds)
         self._autoreset[rows] = False
-        shape = self.batch_shape
-        route = kernel.route_status(self.world, self._route, np.zeros(shape, dtype=bool))
-        stats = StepStats.empty(shape)
-        info = self._infos(stats, route, self._sample_actions(mask), mask)
-        return self.observation_type.observe(), info
+        actions = self._sample_actions(mask)
+        if self._obs is None or mask.all():
+            shape = self.batch_shape
+            route = kernel.route_status(self.world, self._route, np.zeros(shape, dtype=bool))
+            info = self._infos(StepStats.empty(shape), route, actions, mask)
+            self._obs = self.observation_type.observe()
+            return self._obs.copy(), info
+        # a partial reset: observe and describe only the reset worlds, the others keep their
+        # last observation (as gymnasium's own vector envs do)
+        owner = self._rows_owner
+        owner.world = world = _world_rows(self.world, rows, self.num_envs)
+        shape = (len(rows),)
+        route = kernel.route_status(world, self._route, np.zeros(shape, dtype=bool))
+        info = self._infos(StepStats.empty(shape), route, actions[rows], mask, world=world,
+                           rows=rows)
+        obs = self._obs.copy()
+        if self._rows_observation is None:
+            obs[rows] = self.observation_type.observe()[rows]
+        else:
+            obs[rows] = self._rows_observation.observe()
+        owner.world = None
+        self._obs = obs
+        return obs.copy(), info
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if self.world is None:
@@ -270,7 +336,8 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         terminated, truncated = terminated & ~reset, truncated & ~reset
         self._autoreset = terminated | truncated
         info = self._infos(stats, route, actions, np.ones(self.num_envs, dtype=bool), terms)
-        return self.observation_type.observe(), rewards, terminated, truncated, info
+        self._obs = self.observation_type.observe()
+        return self._obs.copy(), rewards, terminated, truncated, info
 
     def _sample_actions(self, mask: np.ndarray) -> np.ndarray:
         """A reset info's ``action``: a sample of the action space for the worlds in ``mask``
@@ -281,18 +348,38 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
                         0).astype(space.dtype)
 
     def _infos(self, stats: StepStats, route: RouteStatus, actions: np.ndarray,
-               mask: np.ndarray, terms: dict | None = None) -> dict[str, Any]:
+               mask: np.ndarray, terms: dict | None = None, world: World | None = None,
+               rows: np.ndarray | None = None) -> dict[str, Any]:
+        """The info of the worlds in ``mask``; ``world``: only the worlds ``rows`` (stats,
+        route and actions of those rows), the others zero."""
         cfg = self.config
-        values = kernel.infos(self.world, stats, route, cfg, self.main_lanes_count)
+        world = self.world if world is None else world
+        values = kernel.infos(world, stats, route, cfg, self.main_lanes_count)
         values["action"] = actions
         if terms is None:
-            terms = kernel.reward_terms(self.world, stats, route, cfg,
-                                        self.main_lanes_count)
+            terms = kernel.reward_terms(world, stats, route, cfg, self.main_lanes_count)
         values["rewards"] = {k: np.asarray(v, dtype=float) for k, v in terms.items()}
+        if rows is not None:
+            values = _scattered(values, rows, self.num_envs)
         return _masked(values, mask)
 
     def close_extras(self, **kwargs) -> None:
         self.template.close()
+
+
+def _scattered(values: dict[str, Any], rows: np.ndarray, num: int) -> dict[str, Any]:
+    """Per-world values of the worlds ``rows`` (nested dicts likewise) as arrays over all
+    ``num`` worlds, zero (False) elsewhere."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        if isinstance(v, dict):
+            out[k] = _scattered(v, rows, num)
+            continue
+        v = np.asarray(v)
+        full = np.zeros((num,) + v.shape[1:], dtype=v.dtype)
+        full[rows] = v
+        out[k] = full
+    return out
 
 
 def _masked(values: dict[str, Any], mask: np.ndarray) -> dict[str, Any]:

@@ -26,31 +26,35 @@ TERMINAL_OBS = "terminal_observation"
 TRUNCATED = "TimeLimit.truncated"
 
 
-def unbatch_infos(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
+def unbatch_infos(infos: dict[str, Any], n: int,
+                  rows: Sequence[int] | None = None) -> list[dict[str, Any]]:
     """gymnasium's batched info (``key`` -> (n, ...) array, ``_key`` -> (n,) bool mask; nested
-    dicts alike) as ``n`` per-world dicts holding only each world's masked keys. 1-D numeric
-    arrays become Python scalars, other arrays their rows."""
+    dicts alike) as ``n`` per-world dicts holding only each world's masked keys (or one dict
+    per world of ``rows``, in that order). 1-D numeric arrays become Python scalars, other
+    arrays their rows."""
+    picked = list(range(n)) if rows is None else [int(i) for i in rows]
     full_keys, full_cols, partial = [], [], []
     for key, value in infos.items():
-        if key.startswith("_") and key[1:] in infos:
+        if key[:1] == "_" and key[1:] in infos:
             continue
         if isinstance(value, dict):
-            column: Sequence[Any] = unbatch_infos(value, n)
+            column: Sequence[Any] = unbatch_infos(value, n, picked)
         elif isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype != object:
-            column = value.tolist()
+            column = value.tolist() if rows is None else value[picked].tolist()
         else:
-            column = list(value)
+            column = list(value) if rows is None else [value[i] for i in picked]
         mask = infos.get("_" + key)
-        if mask is None or bool(np.all(mask)):
+        if mask is None or mask.all():
             full_keys.append(key)
             full_cols.append(column)
         else:
-            partial.append((key, column, np.flatnonzero(mask)))
-    out = ([dict(zip(full_keys, row, strict=True)) for row in zip(*full_cols, strict=True)]
-           if full_keys else [{} for _ in range(n)])
+            has = np.asarray(mask)[picked].tolist()
+            partial.append((key, column, [j for j, h in enumerate(has) if h]))
+    out = ([dict(zip(full_keys, row)) for row in zip(*full_cols)]
+           if full_keys else [{} for _ in picked])
     for key, column, worlds in partial:
-        for i in worlds:
-            out[i][key] = column[i]
+        for j in worlds:
+            out[j][key] = column[j]
     return out
 
 
@@ -148,10 +152,10 @@ class Sb3VecEnv(VecEnv):
             last = _rows(obs, done)
             reset_obs, reset_info = self.venv.reset(options={"reset_mask": dones.copy()})
             obs = _put_rows(obs, done, reset_obs)
-            reset_infos = unbatch_infos(reset_info, self.num_envs)
+            reset_infos = unbatch_infos(reset_info, self.num_envs, done)
             for j, i in enumerate(done):
                 world_infos[i][TERMINAL_OBS] = _row(last, j)
-                self.reset_infos[i] = reset_infos[i]
+                self.reset_infos[i] = reset_infos[j]
         return obs, np.asarray(rewards, dtype=np.float32), dones, world_infos
 
     def close(self) -> None:

@@ -161,6 +161,31 @@ def test_partial_reset_of_several_rows_spawns_the_single_env_worlds(env_id):
     _same(w.frame.leader[1], before.frame.leader[1], f"{env_id} untouched world frame")
 
 
+@pytest.mark.parametrize("env_id,obs", [("epsilon_gym/Exit-v0", "kinematics"),
+                                        ("epsilon_gym/Merge-v0", "Kinematics"),
+                                        ("epsilon_gym/Merge-v0", "OccupancyGrid"),
+                                        ("epsilon_gym/Merge-v0", "TimeToCollision")])
+def test_partial_reset_returns_the_reset_worlds_obs_and_info_and_keeps_the_others(env_id, obs):
+    """A partial reset observes only the reset worlds: their rows are the single env's reset
+    observation and info, the other rows the observation the last step returned."""
+    config = {"observation": {"type": obs}, "action": {"type": "DiscreteMetaAction"}}
+    vec = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point",
+                       config=config)
+    vec.reset(seed=0)
+    stepped, *_ = vec.step(np.array([1, 1, 1, 1]))
+    mask = np.array([True, False, True, False])
+    obs_, info = vec.reset(seed=[7, None, 9, None], options={"reset_mask": mask})
+    for k in (1, 3):
+        _same(obs_[k], stepped[k], f"{env_id} {obs} untouched world {k}")
+    assert not info["_time"][[1, 3]].any() and not info["rewards"]["_route_reward"][1]
+    for k, seed in ((0, 7), (2, 9)):
+        o, i = gym.make(env_id, config=config).reset(seed=seed)
+        _same(obs_[k], o, f"{env_id} {obs} reset world {k} obs")
+        row = _row(info, k)
+        row.pop("action"), i.pop("action")
+        _same(row, i, f"{env_id} {obs} reset world {k} info")
+
+
 def test_bad_input_raises():
     with pytest.raises(ValueError, match="num_envs"):
         gym.make_vec("epsilon_gym/Highway-v0", num_envs=0,

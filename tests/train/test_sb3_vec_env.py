@@ -246,6 +246,11 @@ def test_unbatch_infos_keeps_masked_keys_nested_dicts_and_rows():
     assert got[1]["b"] == 4 and got[1]["d"] == {"x": False}
     np.testing.assert_array_equal(got[1]["v"], [3, 4])
     assert unbatch_infos({}, 3) == [{}, {}, {}]
+    picked = unbatch_infos(infos, 2, [1])
+    assert len(picked) == 1 and picked[0]["b"] == 4 and picked[0]["d"] == {"x": False}
+    swapped = unbatch_infos(infos, 2, [1, 0])
+    assert swapped[1]["a"] == 1.0 and "b" not in swapped[1] and swapped[1]["d"] == {"x": True}
+    np.testing.assert_array_equal(swapped[0]["v"], [3, 4])
 
 
 def test_per_world_expert_labels_match_the_expert_wrapper():

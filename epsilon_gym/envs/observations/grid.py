@@ -18,6 +18,7 @@ ROAD_PERCEPTION = 100.0  # [m] lane centre lines are drawn this far along each l
 
 class OccupancyGrid:
     name = "OccupancyGrid"
+    world_only = True  # a world's observation reads only its World (partial resets)
     FEATURES = ("presence", "vx", "vy", "on_road")
     GRID_SIZE = ((-27.5, 27.5), (-27.5, 27.5))  # [m]
     GRID_STEP = (5.0, 5.0)  # [m]

@@ -32,6 +32,7 @@ class KinematicsObservation:
     ``route_range`` [m] and ``ROUTE_CHANGES_SCALE``; features: docs/design/envs.md."""
 
     name = "kinematics"
+    world_only = True  # a world's observation reads only its World (partial resets)
 
     def __init__(self, env, vehicles_count=7,
                  features=("presence", "x", "y", "vx", "vy", "cos_h", "sin_h"),
@@ -126,6 +127,7 @@ class Kinematics:
     ``absolute``; ``normalize`` maps each ``features_range`` [min, max] onto [-1, 1]."""
 
     name = "Kinematics"
+    world_only = True  # a world's observation reads only its World (partial resets)
     FEATURES = ("presence", "x", "y", "vx", "vy")
 
     def __init__(self, env, features=None, vehicles_count: int = 5, features_range=None,
