@@ -83,7 +83,7 @@ class World:
         return self.frame.nearest[..., 0]
 
     def refresh_frame(self) -> None:
-        self.frame = lane_frame(self.geometry, self.traffic)
+        self.frame = lane_frame(self.geometry, self.traffic, hint=self.frame)
 
     def uniform(self, stream: int) -> np.ndarray:
         """This tick's U[0, 1) draw of every vehicle for event ``stream`` (an int the scenario

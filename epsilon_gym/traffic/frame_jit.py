@@ -74,8 +74,12 @@ def _pack(road: RoadGeometry) -> PackedLanes:
     return PackedLanes(lane_f, lane_i, seg, bool(road._one_order))
 
 
-def lane_frame_jit(road: RoadGeometry, tr: Traffic) -> neighbours.LaneFrame:
-    """``neighbours.lane_frame`` by the compiled kernel: the same fields, dtypes and shapes."""
+def lane_frame_jit(road: RoadGeometry, tr: Traffic,
+                   hint: neighbours.LaneFrame | None = None) -> neighbours.LaneFrame:
+    """``neighbours.lane_frame`` by the compiled kernel: the same fields, dtypes and shapes.
+    ``hint``: the same vehicles' frame of an earlier tick; each row's sort then starts from its
+    order there (nearly sorted), not from the previous row's (another world in a batch). The
+    result does not depend on it: the sort is by (s, index)."""
     pk = packed_lanes(road)
     shape = tr.x.shape
     n = shape[-1]
@@ -85,11 +89,17 @@ def lane_frame_jit(road: RoadGeometry, tr: Traffic) -> neighbours.LaneFrame:
     b = np.empty((2,) + full, dtype=np.bool_)
     i = np.empty((2,) + full, dtype=np.int64)
     nearest = np.empty(shape, dtype=np.int64)
+    previous = getattr(hint, "_order", None)
+    rows = tr.x.size // n
+    known = previous is not None and previous.shape == (rows, n)
+    order = previous.copy() if known else np.empty((rows, n), dtype=np.int64)
     _frame_kernel(tr.x.reshape(-1, n), tr.y.reshape(-1, n), tr.heading.reshape(-1, n),
                   np.asarray(tr.width).reshape(-1, n), tr.active.reshape(-1, n),
-                  pk.lane_f, pk.lane_i, pk.seg, pk.one_order, f, b, i, nearest)
-    return neighbours.LaneFrame(f[0], f[1], f[2], f[3], b[0], b[1], i[0], i[1], nearest,
-                                parallel=road.parallel_x)
+                  pk.lane_f, pk.lane_i, pk.seg, pk.one_order, f, b, i, nearest, order, known)
+    frame = neighbours.LaneFrame(f[0], f[1], f[2], f[3], b[0], b[1], i[0], i[1], nearest,
+                                 parallel=road.parallel_x)
+    frame._order = order  # each row's order on its first lane: the next tick's hint
+    return frame
 
 
 @numba.njit(cache=True)
@@ -214,14 +224,20 @@ def _sort_lane(s, r, k, order):
 
 
 @numba.njit(cache=True)
-def _neighbours(s, occ, one_order, leader, follower):
+def _neighbours(s, occ, one_order, leader, follower, first, known):
     """Per (row, lane): the nearest occupant strictly ahead / behind in sorted order, -1 if
-    none, for every vehicle (``neighbours._neighbours_by_lane``)."""
+    none, for every vehicle (``neighbours._neighbours_by_lane``). ``first`` (rows, N): each
+    row's order on lane 0, written here; it starts from ``first[r]`` where ``known``, else
+    from the previous row's order (rows of one world in a rollout) or the index order."""
     rows, n, lanes = s.shape
     order = np.arange(n)
     for r in range(rows):
+        if known:
+            order[:] = first[r]
+        _sort_lane(s, r, 0, order)
+        first[r] = order
         for k in range(lanes):
-            if k == 0 or not one_order:
+            if k > 0 and not one_order:
                 _sort_lane(s, r, k, order)
             ahead = -1
             for a in range(n - 1, -1, -1):
@@ -239,10 +255,11 @@ def _neighbours(s, occ, one_order, leader, follower):
 
 @numba.njit(cache=True)
 def _frame_kernel(x, y, heading, width, active, lane_f, lane_i, seg, one_order, f, b, i,
-                  nearest):
+                  nearest, order, known):
     """The lane frame of (rows, N) vehicles (``width`` / ``active`` may be (1, N), shared)
     into the C-contiguous blocks f = (s, d, dpsi, kappa), b = (occ, on), i = (leader,
-    follower), each ``(k,) + batch + (N, L)``, and ``nearest`` (batch + (N,))."""
+    follower), each ``(k,) + batch + (N, L)``, and ``nearest`` (batch + (N,)); ``order``
+    (rows, N): each row's sort order on lane 0 (in: the start where ``known``)."""
     rows, n = x.shape
     lanes = lane_f.shape[1]
     f4 = f.reshape((4, rows, n, lanes))
@@ -250,4 +267,4 @@ def _frame_kernel(x, y, heading, width, active, lane_f, lane_i, seg, one_order, 
     i2 = i.reshape((2, rows, n, lanes))
     _project(x, y, heading, width, active, lane_f, lane_i, seg, f4[0], f4[1], f4[2], f4[3],
              b2[0], b2[1], nearest.reshape((rows, n)))
-    _neighbours(f4[0], b2[0], one_order, i2[0], i2[1])
+    _neighbours(f4[0], b2[0], one_order, i2[0], i2[1], order, known)

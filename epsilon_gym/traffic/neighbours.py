@@ -101,11 +101,13 @@ def sorted_neighbours(s: np.ndarray, occ: np.ndarray) -> tuple[np.ndarray, np.nd
     return lead[..., 0], foll[..., 0]
 
 
-def lane_frame(road: RoadGeometry, tr: Traffic) -> LaneFrame:
+def lane_frame(road: RoadGeometry, tr: Traffic, hint: LaneFrame | None = None) -> LaneFrame:
     """Project every vehicle on every lane and find its neighbours there (the compiled kernel
-    ``frame_jit.lane_frame_jit`` unless ``backend`` selects the numpy reference)."""
+    ``frame_jit.lane_frame_jit`` unless ``backend`` selects the numpy reference). ``hint``: the
+    frame of the same vehicles a tick earlier, which makes the kernel's sort cheaper (the
+    result is the same with or without it)."""
     if backend.jit_enabled():
-        return frame_jit.lane_frame_jit(road, tr)
+        return frame_jit.lane_frame_jit(road, tr, hint)
     return _lane_frame_numpy(road, tr)
 
 

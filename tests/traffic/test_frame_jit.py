@@ -37,6 +37,29 @@ def _compare(road: RoadGeometry, tr: Traffic) -> neighbours.LaneFrame:
     return ref
 
 
+def _same_frame(a: neighbours.LaneFrame, b: neighbours.LaneFrame) -> None:
+    for f in fields(a):
+        assert np.array_equal(getattr(a, f.name), getattr(b, f.name)), f.name
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_a_hint_changes_nothing_but_the_start_of_the_sort(snapshots, env_id):
+    """A frame built from a hint (an earlier frame's order, here scrambled or of other
+    vehicles) equals the frame built without one, bit for bit."""
+    rng = np.random.default_rng(0)
+    for road, tr in snapshots[env_id]:
+        plain = lane_frame_jit(road, tr)
+        n = tr.x.shape[-1]
+        assert sorted(plain._order[0].tolist()) == list(range(n))
+        _same_frame(lane_frame_jit(road, tr, hint=plain), plain)
+        scrambled = replace(plain)
+        scrambled._order = np.argsort(rng.random(plain._order.shape), axis=-1)
+        _same_frame(lane_frame_jit(road, tr, hint=scrambled), plain)
+        wrong = replace(plain)
+        wrong._order = np.zeros((1, n + 1), dtype=np.int64)  # other vehicles: ignored
+        _same_frame(lane_frame_jit(road, tr, hint=wrong), plain)
+
+
 def _disturbed(tr: Traffic, seed: int) -> Traffic:
     """A copy with some vehicles crashed and some inactive."""
     rng = np.random.default_rng(seed)
