@@ -118,25 +118,29 @@ def _overlap(xa, ya, ha, la, wa, xb, yb, hb, lb, wb) -> bool:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _hit(x, y, h, length, width, radius, i, j) -> bool:
-    """Circle pre-check, then the separating-axis test, of vehicles i and j of one row
-    (``radius``: each one's hypot(length, width))."""
-    r = 0.5 * (radius[i] + radius[j])
+def _hit(x, y, h, length, width, i, j) -> bool:
+    """Circle pre-check (radius hypot(length, width) / 2 each), then the separating-axis test,
+    of vehicles i and j of one row. Pairs farther apart along x or y than half their summed
+    lengths and widths (which bound the circles' radii, plus 1 um) are rejected before the
+    hypot: the same outcome for fewer libm calls."""
     dx, dy = x[i] - x[j], y[i] - y[j]
+    reach = 0.5 * (length[i] + width[i] + length[j] + width[j]) + 1e-6
+    if not (abs(dx) < reach and abs(dy) < reach):
+        return False
+    r = 0.5 * (math.hypot(length[i], width[i]) + math.hypot(length[j], width[j]))
     if not dx * dx + dy * dy < r * r:
         return False
     return _overlap(x[i], y[i], h[i], length[i], width[i], x[j], y[j], h[j], length[j], width[j])
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _collisions_row(x, y, h, length, width, radius, active, leader, nearest, target,
-                    crashed) -> int:
+def _collisions_row(x, y, h, length, width, active, leader, nearest, target, crashed) -> int:
     """``sim.check_collisions`` on one row's moved vehicles (1-D views): marks ``crashed``,
     returns the ego's lowest-index partner (-1 if none)."""
     n = x.size
     first = -1
     for j in range(1, n):
-        if active[j] and _hit(x, y, h, length, width, radius, 0, j):
+        if active[j] and _hit(x, y, h, length, width, 0, j):
             crashed[0] = crashed[j] = True
             if first < 0:
                 first = j
@@ -144,10 +148,10 @@ def _collisions_row(x, y, h, length, width, radius, active, leader, nearest, tar
         if not active[i]:
             continue
         cur = leader[i, nearest[i]]
-        if cur > 0 and _hit(x, y, h, length, width, radius, i, cur):
+        if cur > 0 and _hit(x, y, h, length, width, i, cur):
             crashed[i] = crashed[cur] = True
         tgt = leader[i, target[i]]
-        if tgt > 0 and tgt != cur and _hit(x, y, h, length, width, radius, i, tgt):
+        if tgt > 0 and tgt != cur and _hit(x, y, h, length, width, i, tgt):
             crashed[i] = crashed[tgt] = True
     return first
 
@@ -156,18 +160,13 @@ def _collisions_row(x, y, h, length, width, radius, active, leader, nearest, tar
 def _collisions(x, y, h, length, width, active, leader, nearest, target, crashed, ego_hit):
     """``sim.check_collisions`` on the moved vehicles (rows, N): marks ``crashed`` and writes
     the ego's partner per row into ``ego_hit``; length, width, active may be (1, N)."""
-    rows, n = x.shape
-    radius = np.empty((length.shape[0], n))
-    for r in range(radius.shape[0]):
-        wr = 0 if width.shape[0] == 1 else r
-        for i in range(n):
-            radius[r, i] = math.hypot(length[r, i], width[wr, i])
+    rows = x.shape[0]
     for r in range(rows):
         lr = 0 if length.shape[0] == 1 else r
         wr = 0 if width.shape[0] == 1 else r
         ar = 0 if active.shape[0] == 1 else r
-        ego_hit[r] = _collisions_row(x[r], y[r], h[r], length[lr], width[wr], radius[lr],
-                                     active[ar], leader[r], nearest[r], target[r], crashed[r])
+        ego_hit[r] = _collisions_row(x[r], y[r], h[r], length[lr], width[wr], active[ar],
+                                     leader[r], nearest[r], target[r], crashed[r])
 
 
 @numba.njit(cache=True, error_model="numpy")
