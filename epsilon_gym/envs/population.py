@@ -73,22 +73,42 @@ def check_population_fits(config: dict, ego_x: float, road_length: float,
         f"lanes_count")
 
 
+# each style's parameters as one (P, styles) table; v0 (row 0) is drawn per style
+_STYLE_KEYS = ("v0", "a", "b", "T", "s0", "delta", "politeness", "b_safe", "lc_threshold",
+               "lookahead_time")
+_STYLE_TABLE = np.array([[0.0] * len(STYLE_NAMES)]
+                        + [[STYLES[name][k] for name in STYLE_NAMES] for k in _STYLE_KEYS[1:]])
+_V0_FACTORS = np.array([STYLES[name]["v0_factor"] for name in STYLE_NAMES]).T  # lo, hi
+for _a in (_STYLE_TABLE, _V0_FACTORS):
+    _a.flags.writeable = False
+
+
 def _lane_positions(rng: np.random.Generator, n: int, h: float, behind_fraction: float,
                     own_lane: bool, ego_x: float) -> np.ndarray:
     """x [m] of the ``n`` vehicles of one lane: gaps h * U(0.6, 1.4), a fraction
     ``behind_fraction`` behind the ego. Vehicles that would start before the road's start are
     placed ahead instead (same draws), so every lane gets its ``n`` vehicles."""
+    # Python floats: the same IEEE operations as numpy's elementwise ones and its sequential
+    # cumsum, without their per-call cost on a dozen values
     n_back = int(round(behind_fraction * n))
-    gaps = h * rng.uniform(0.6, 1.4, size=n)
+    gaps = (h * rng.uniform(0.6, 1.4, size=n)).tolist()
     first = h * (0.8 if own_lane else rng.uniform(0.0, 1.0))
-    back = ego_x - (first + np.cumsum(gaps[:n_back]) - gaps[0])
-    if not own_lane:
-        back = back - rng.uniform(0.0, 0.5) * h
-    fit = np.count_nonzero(back > ROAD_START_MARGIN)  # back is decreasing: its first ``fit`` fit
+    shift = 0.0 if own_lane else rng.uniform(0.0, 0.5) * h
+    back, total = [], 0.0
+    for g in gaps[:n_back]:
+        total += g
+        x = ego_x - (first + total - gaps[0])
+        if not own_lane:
+            x = x - shift
+        back.append(x)
+    fit = sum(x > ROAD_START_MARGIN for x in back)  # back is decreasing: its first ``fit`` fit
     if fit < n_back:
         n_back, back = fit, back[:fit]
-    front = ego_x + first + np.cumsum(gaps[n_back:]) - gaps[n_back] if n > n_back else np.zeros(0)
-    return np.concatenate([back, front])
+    front, total = [], 0.0
+    for g in gaps[n_back:]:
+        total += g
+        front.append(ego_x + first + total - gaps[n_back])
+    return np.array(back + front, dtype=float)
 
 
 def spawn_population(
@@ -139,12 +159,8 @@ def spawn_population(
     cdf = np.cumsum(weights / weights.sum())
     cdf /= cdf[-1]
     styles = cdf.searchsorted(rng.random(m), side="right")
-    keys = ("v0", "a", "b", "T", "s0", "delta", "politeness", "b_safe", "lc_threshold",
-            "lookahead_time")  # v0 (row 0) is drawn below, per style
-    table = np.array([[0.0] * len(STYLE_NAMES)]
-                     + [[STYLES[name][k] for name in STYLE_NAMES] for k in keys[1:]])
-    params = dict(zip(keys, table[:, styles], strict=True))  # rows of one (P, m) array
-    lo, hi = np.array([STYLES[name]["v0_factor"] for name in STYLE_NAMES]).T
+    params = dict(zip(_STYLE_KEYS, _STYLE_TABLE[:, styles], strict=True))  # rows of (P, m)
+    lo, hi = _V0_FACTORS
     order = np.argsort(styles, kind="stable")  # style by style: one U(lo, hi) draw per style
     by_style = styles[order]
     params["v0"][order] = v_lim * (lo[by_style] + (hi - lo)[by_style] * rng.random(m))

@@ -109,10 +109,14 @@ def to_cartesian(lane: Lane, s, d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Frenet (s, d) [m] on ``lane`` -> world (x, y) [m] and the lane's world heading [rad]."""
     s = np.asarray(s, dtype=float)
     d = np.asarray(d, dtype=float)
-    if lane.is_straight:
-        k = np.zeros(s.shape, dtype=np.int64)
-    else:
-        k = np.clip(np.searchsorted(lane.s_cum, s, side="right") - 1, 0, len(lane.seg_len) - 1)
+    if lane.is_straight:  # one segment: the same arithmetic on its scalars
+        (px, py), (ux, uy) = lane.points[0].tolist(), lane.seg_dir[0].tolist()
+        t = s - lane.s_cum[0]
+        x = px + t * ux + d * uy
+        y = py + t * uy - d * ux
+        heading = np.arctan2(lane.seg_dir[0, 1], lane.seg_dir[0, 0])
+        return x, y, np.full(np.broadcast(x, y).shape, heading)
+    k = np.clip(np.searchsorted(lane.s_cum, s, side="right") - 1, 0, len(lane.seg_len) - 1)
     p0 = lane.points[k]
     u = lane.seg_dir[k]
     t = s - lane.s_cum[k]
