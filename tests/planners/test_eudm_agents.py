@@ -34,25 +34,29 @@ def test_requires_semantic_actions():
         make_agent("eudm").reset(env, 0)
 
 
-def test_oracle_sees_true_cut_in_intentions():
+def test_oracle_plays_true_intentions_in_every_scenario_and_hedges_the_rest():
+    """A driver the truth says changes lanes does so in every scenario of the oracle; over the
+    others' lane changes, not decided yet, the oracle branches as CFB does."""
     env = gym.make("epsilon_gym/CutIn-v0")
     agent = make_agent("eudm-oracle")
     obs, info = env.reset(seed=1002)  # a cut-in near the ego within the first seconds
     agent.reset(env, 1002)
     u = env.unwrapped
     names = {0: "LK", 1: "LCL", 2: "LCR"}
-    seen_cut_in = False
-    for _ in range(60):
+    seen_cut_in = hedged = False
+    for _ in range(80):
         truth = u.oracle_state().intentions
         obs, _, term, trunc, info = env.step(agent.act(obs, info))
         d = agent.last_info.decision
-        assert len(d.scenarios) == 1
-        for vid, lat in d.scenarios[0].intentions.items():
-            assert lat == names[int(truth[vid])]
-            seen_cut_in |= lat != "LK"
-        if term or trunc or seen_cut_in:
+        hedged |= len(d.scenarios) > 1
+        for sc in d.scenarios:
+            for vid, lat in sc.intentions.items():
+                if truth[vid] != 0:
+                    assert lat == names[int(truth[vid])]
+                    seen_cut_in = True
+        if term or trunc or (seen_cut_in and hedged):
             break
-    assert seen_cut_in
+    assert seen_cut_in and hedged
 
 
 def test_agent_keeps_its_planner_and_resets_it_per_episode():

@@ -104,7 +104,7 @@ class EudmPlanner(BehaviourPlanner):
                              "oracle_state=env.unwrapped.oracle_state()")
         # 1. perception, intention belief, key vehicles
         p = perceive(scene, self.config, self.tracker)
-        if self.use_cfb and not self.oracle:
+        if self.use_cfb:
             probs = self.belief.update(scene, p)
         else:
             probs = cfb.one_hot(cfb.rule_intentions(p, self.config))
@@ -140,11 +140,9 @@ class EudmPlanner(BehaviourPlanner):
     def _scenarios(self, scene: Scene, p: Perception, probs: np.ndarray, key: np.ndarray,
                    oracle_state: OracleState | None) -> ScenarioSet:
         """The true world (oracle), the CFB scenarios, or the one most-likely scenario."""
-        if self.oracle:
-            world, true_int = oracle_world(scene, oracle_state, p, key)
-            return ScenarioSet(world, true_int[None, :], np.ones(1),
-                               world.target_lane[1:][None, :])
         c = self.config
+        if self.oracle:
+            return self._oracle_scenarios(scene, p, probs, key, oracle_state)
         kp = probs[key]
         if self.use_cfb:
             intents, prob = cfb.scenarios(kp, cfb.assess(scene, p, key, kp, c), c)
@@ -153,6 +151,28 @@ class EudmPlanner(BehaviourPlanner):
         road = scene.road
         targets = target_lane_for(intents, p.lane[key][None, :], road.left_ids, road.right_ids)
         return ScenarioSet(key_world(p, key, c), intents, prob, targets)
+
+    def _oracle_scenarios(self, scene: Scene, p: Perception, probs: np.ndarray,
+                          key: np.ndarray, oracle_state: OracleState) -> ScenarioSet:
+        """The true present of the key vehicles (``oracle_world``): a vehicle changing lanes,
+        or meant to (its hidden intention), does so in every scenario; over the others' next
+        moves, which no one can know yet (MOBIL decides them later), CFB branches as for
+        ``eudm`` (without CFB: the true targets only)."""
+        world, true_int = oracle_world(scene, oracle_state, p, key)
+        road = scene.road
+        lane, target = world.lane[1:], world.target_lane[1:]
+        under_way = np.where(target == road.left_ids[lane], LEFT, RIGHT)
+        known = np.where(target != lane, under_way, true_int)  # KEEP: not known
+        if not self.use_cfb:
+            return ScenarioSet(world, known[None, :], np.ones(1), target[None, :])
+        kp = probs[key].copy()
+        kp[known != KEEP] = cfb.one_hot(known[known != KEEP])
+        intents, prob = cfb.scenarios(kp, cfb.assess(scene, p, key, kp, self.config),
+                                      self.config)
+        targets = np.where(target != lane, target,
+                           target_lane_for(intents, lane[None, :], road.left_ids,
+                                           road.right_ids))
+        return ScenarioSet(world, intents, prob, targets)
 
     def _evaluate_tree(self, scene: Scene, p: Perception, key: np.ndarray, scen: ScenarioSet,
                        timer: StageTimer) -> Batches:
