@@ -117,6 +117,13 @@ def test_packaged_plan_parses_and_orders_runs():
     assert [r.method for r in ppo.runs()] == ["bc", "ppo", "bc+ppo"]
     assert {r.env_id for r in ppo.runs()} == {"epsilon_gym/Exit-v0"}
     assert ppo.budgets.ppo_steps == 1_000_000
+    for name, envs, seeds in (("hard_routes_ppo_lanedrop_rampmerge.yml",
+                               {"epsilon_gym/LaneDrop-v0", "epsilon_gym/RampMerge-v0"}, 1),
+                              ("hard_routes_ppo_lanedrop_seeds.yml",
+                               {"epsilon_gym/LaneDrop-v0"}, 5)):
+        more = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans" / name).read_text())
+        assert {r.env_id for r in more.runs()} == envs and len(more.seeds) == seeds
+        assert {r.method for r in more.runs()} == {"ppo"}
 
 
 @pytest.fixture(scope="module")
