@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..traffic.neighbours import lane_frame
-from ..traffic.state import Traffic, make_traffic
+from ..traffic.state import Traffic, make_traffic, take_rows
 from . import kernel
 from .actions import make_action_type
 from .kernel import RouteStatus, StepStats
@@ -99,23 +99,12 @@ def _write_rows(batch: Any, rows: np.ndarray, new: Any, num: int) -> None:
             arr[one] = value[0]
 
 
-def _take_rows(batch: Any, rows: np.ndarray, num: int) -> Any:
-    """A copy of the dataclass ``batch`` (or None) over ``num`` worlds holding only the worlds
-    ``rows``: every array with the batch axis is indexed, other fields are kept."""
-    if batch is None:
-        return None
-    return replace(batch, **{
-        name: getattr(batch, name)[rows] for name in _array_fields(type(batch))
-        if isinstance(getattr(batch, name), np.ndarray) and getattr(batch, name).ndim
-        and getattr(batch, name).shape[0] == num})
-
-
-def _world_rows(world: World, rows: np.ndarray, num: int) -> World:
+def _world_rows(world: World, rows: np.ndarray) -> World:
     """The worlds ``rows`` of a batch of ``num`` worlds, as a batch of their own (copies)."""
-    out = _take_rows(world, rows, num)
-    out.traffic = _take_rows(world.traffic, rows, num)
-    out.frame = _take_rows(world.frame, rows, num)
-    out.scenario = _take_rows(world.scenario, rows, num)
+    out = take_rows(world, rows, min_ndim=1)
+    out.traffic = take_rows(world.traffic, rows)
+    out.frame = take_rows(world.frame, rows)
+    out.scenario = take_rows(world.scenario, rows)
     return out
 
 
@@ -286,28 +275,25 @@ class EpsilonVectorEnv(WorldOwner, VectorEnv):
         self._reset_rows(rows, seeds)
         self._autoreset[rows] = False
         actions = self._sample_actions(mask)
-        if self._obs is None or mask.all():
-            shape = self.batch_shape
-            route = kernel.route_status(self.world, self._route, np.zeros(shape, dtype=bool))
-            info = self._infos(StepStats.empty(shape), route, actions, mask)
-            self._obs = self.observation_type.observe()
-            return self._obs.copy(), info
-        # a partial reset: observe and describe only the reset worlds, the others keep their
+        # a partial reset observes and describes only the reset worlds; the others keep their
         # last observation (as gymnasium's own vector envs do)
-        owner = self._rows_owner
-        owner.world = world = _world_rows(self.world, rows, self.num_envs)
-        shape = (len(rows),)
+        partial = self._obs is not None and not mask.all()
+        world = _world_rows(self.world, rows) if partial else self.world
+        shape = world.batch_shape
         route = kernel.route_status(world, self._route, np.zeros(shape, dtype=bool))
-        info = self._infos(StepStats.empty(shape), route, actions[rows], mask, world=world,
-                           rows=rows)
-        obs = self._obs.copy()
-        if self._rows_observation is None:
-            obs[rows] = self.observation_type.observe()[rows]
+        info = self._infos(StepStats.empty(shape), route, actions[rows] if partial else actions,
+                           mask, world=world, rows=rows if partial else None)
+        if not partial:
+            self._obs = self.observation_type.observe()
+        elif self._rows_observation is None:
+            self._obs = self._obs.copy()
+            self._obs[rows] = self.observation_type.observe()[rows]
         else:
-            obs[rows] = self._rows_observation.observe()
-        owner.world = None
-        self._obs = obs
-        return obs.copy(), info
+            self._rows_owner.world = world
+            self._obs = self._obs.copy()
+            self._obs[rows] = self._rows_observation.observe()
+            self._rows_owner.world = None
+        return self._obs.copy(), info
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         if self.world is None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -93,6 +94,18 @@ class Traffic:
         """The vehicles ``idx`` (last axis) of every field."""
         return Traffic(**{f.name: np.asarray(getattr(self, f.name))[..., idx]
                           for f in fields(self)})
+
+
+def take_rows(obj: Any, rows: np.ndarray, min_ndim: int = 2) -> Any:
+    """A copy of the dataclass ``obj`` (or None) whose batch arrays hold only the batch rows
+    ``rows`` (one batch axis, first): array fields of ``min_ndim`` or more dimensions are
+    indexed (2 for per-vehicle arrays ``(B, N, ...)``, whose ``(N,)`` fields are shared by the
+    batch; 1 for per-world ``(B,)`` arrays); the other fields are kept."""
+    if obj is None:
+        return None
+    return replace(obj, **{f.name: getattr(obj, f.name)[rows] for f in fields(obj)
+                           if isinstance(getattr(obj, f.name), np.ndarray)
+                           and getattr(obj, f.name).ndim >= min_ndim})
 
 
 _DEFAULTS = dict(

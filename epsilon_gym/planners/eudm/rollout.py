@@ -5,7 +5,7 @@ stepped once until they branch (docs/design/eudm.md, "Rollouts")."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,7 +13,7 @@ from ...traffic.ego_control import apply_semantic, desired_speed_for, target_lan
 from ...traffic.neighbours import LaneFrame, lane_frame
 from ...traffic.road import RoadGeometry
 from ...traffic.sim import step
-from ...traffic.state import Traffic
+from ...traffic.state import Traffic, take_rows
 from ..decision import AgentRollout, EgoRollout
 
 
@@ -81,11 +81,6 @@ def prefix_tree(lat: np.ndarray, lon: np.ndarray,
         members.append(inv)
         parents.append(members[layer - 1][first] if layer else np.zeros(len(first), dtype=np.int64))
     return members, parents
-
-
-def _take_rows(tr: Traffic, rows: np.ndarray) -> Traffic:
-    """Batch rows ``rows`` of every (B, N) field."""
-    return Traffic(**{f.name: getattr(tr, f.name)[rows] for f in fields(tr)})
 
 
 @dataclass(frozen=True)
@@ -209,7 +204,7 @@ def simulate(road: RoadGeometry, world: Traffic, plan: EgoPlan, agent_targets: n
         layer = int(step_layer[k])
         m = s_count * layout.sizes[layer]
         if layer_start[k] and layer > 0:
-            tr = _take_rows(tr, layout.branch_rows(layer))
+            tr = take_rows(tr, layout.branch_rows(layer))
         frame = lane_frame(road, tr)
         rec.sample(k, tr, frame, m)
         if layer_start[k]:
