@@ -87,10 +87,10 @@ def check_seed_specs(plan) -> None:
 
 # ---- report --------------------------------------------------------------------------------
 def _finished_runs(root: Path, plan) -> list:
-    from ..train.study import is_done
+    from ..train.study import run_finished
 
     runs = plan.runs()
-    done = [r for r in runs if is_done(r.path(root))]
+    done = [r for r in runs if run_finished(plan, root, r)]
     if len(done) < len(runs):
         print(f"study report: {len(runs) - len(done)} of {len(runs)} runs are not finished "
               "and left out (finish them with `study run ... --resume`)", file=sys.stderr)

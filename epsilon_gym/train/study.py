@@ -34,6 +34,7 @@ REQUIRED_KEYS = ("envs", "methods", "experts", "seeds", "budgets", "curve_seeds"
 BUDGET_KEYS = ("demo_episodes", "dagger_rounds", "dagger_episodes_per_round", "ppo_steps",
                "eval_interval")
 RESUME_MAY_CHANGE = ("seeds",)  # more seeds may be added to a study on resume
+RL_METHODS = ("ppo", "bc+ppo")  # the methods trained for ``budgets.ppo_steps``
 # A callable that runs ``epsilon-gym <args>`` with its output appended to ``log``.
 Runner = Callable[[Sequence[str], Path], None]
 
@@ -327,6 +328,25 @@ def is_done(run_dir: Path) -> bool:
     return (run_dir / DONE_FILE).is_file()
 
 
+def run_finished(plan: Plan, root: Path, run: StudyRun) -> bool:
+    """Whether ``run`` is finished at ``plan``'s budgets (a ppo run of a study extended to
+    more ``ppo_steps`` is not, though it holds a done file)."""
+    out = run.path(root)
+    return is_done(out) and (run.method not in RL_METHODS
+                             or _finished_ppo(out, plan.budgets.ppo_steps))
+
+
+def _plan_diff(old: dict, new: dict) -> dict:
+    """The plan keys that may not change on resume and did, as (old, new) pairs; a larger
+    ``budgets.ppo_steps`` extends the ppo runs and is allowed."""
+    diff = {k: (old[k], new[k]) for k in new if k not in RESUME_MAY_CHANGE and old[k] != new[k]}
+    if "budgets" in diff:
+        a, b = (dict(d) for d in diff["budgets"])
+        if b.pop("ppo_steps") >= a.pop("ppo_steps") and a == b:
+            del diff["budgets"]
+    return diff
+
+
 def run_cli(args: Sequence[str], log: Path) -> None:
     """Run ``epsilon-gym <args>`` in a child process, its output appended to ``log``;
     ``RuntimeError`` naming the command and the log if it fails."""
@@ -355,11 +375,12 @@ def check_study_dir(root: Path, plan: Plan, resume: bool) -> None:
                              "choose another --out")
         old = Plan.from_file(stored).to_dict()
         new = plan.to_dict()
-        diff = {k: (old[k], new[k]) for k in new if k not in RESUME_MAY_CHANGE and old[k] != new[k]}
+        diff = _plan_diff(old, new)
         if diff:
             shown = "; ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in diff.items())
             raise ValueError(f"--resume: the study in {root} has another plan ({shown}); only "
-                             f"{list(RESUME_MAY_CHANGE)} may change")
+                             f"{list(RESUME_MAY_CHANGE)} may change, and budgets.ppo_steps "
+                             "may grow")
     elif root.is_dir() and any(root.iterdir()):
         raise ValueError(f"--out {root} is not empty and holds no study ({PLAN_FILE}); choose "
                          "an empty or new folder")
@@ -381,7 +402,7 @@ def run_study(plan: Plan, out: str | os.PathLike, resume: bool = False, progress
     root = Path(out).resolve()
     check_study_dir(root, plan, resume)
     runs = plan.runs()
-    done = sum(is_done(r.path(root)) for r in runs)
+    done = sum(run_finished(plan, root, r) for r in runs)
     with tqdm(total=len(runs), initial=done, unit="run", disable=not progress,
               desc=f"study {plan.name}") as bar:
         def train(run: StudyRun) -> None:
@@ -390,7 +411,7 @@ def run_study(plan: Plan, out: str | os.PathLike, resume: bool = False, progress
             train_run(plan, root, run, runner)
             bar.update()
 
-        todo = [r for r in runs if not is_done(r.path(root))]
+        todo = [r for r in runs if not run_finished(plan, root, r)]
         groups = sorted({(r.env_id, r.action_type) for r in todo if r.method != "ppo"},
                         key=plan.groups().index)
         _parallel(lambda g: collect_demos(plan, root, *g, runner), groups, workers)

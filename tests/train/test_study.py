@@ -9,7 +9,9 @@ from epsilon_gym.train.study import (
     DONE_FILE,
     Plan,
     StudyRun,
+    check_study_dir,
     read_points,
+    run_finished,
     run_study,
 )
 
@@ -178,6 +180,36 @@ def test_resume_skips_finished_runs(tiny_study):
     (ppo / DONE_FILE).unlink()
     run_study(plan, root, resume=True, progress=False, runner=in_process(calls))
     assert [c[0] for c in calls] == ["evaluate"] and (ppo / DONE_FILE).is_file()
+
+
+def test_resume_may_grow_ppo_steps_only(tmp_path):
+    check_study_dir(tmp_path, Plan.from_dict(_plan()), resume=False)
+    longer = Plan.from_dict(_plan(budgets={**TINY_PLAN["budgets"], "ppo_steps": 48}))
+    check_study_dir(tmp_path, longer, resume=True)
+    assert Plan.from_file(tmp_path / "plan.yml") == longer
+    for budgets in ({**TINY_PLAN["budgets"], "ppo_steps": 16},
+                    {**TINY_PLAN["budgets"], "ppo_steps": 64, "dagger_rounds": 2}):
+        with pytest.raises(ValueError, match="budgets.*ppo_steps may grow"):
+            check_study_dir(tmp_path, Plan.from_dict(_plan(budgets=budgets)), resume=True)
+
+
+@pytest.mark.slow
+def test_a_study_extended_to_more_ppo_steps_trains_its_rl_runs_on(tiny_study, tmp_path):
+    import shutil
+
+    old_root, plan, _ = tiny_study
+    root = tmp_path / "study"
+    shutil.copytree(old_root, root)
+    longer = Plan.from_dict(_plan(budgets={**TINY_PLAN["budgets"], "ppo_steps": 48}))
+    assert not any(run_finished(longer, root, r) for r in longer.runs() if "ppo" in r.method)
+    calls = []
+    run_study(longer, root, resume=True, progress=False, runner=in_process(calls))
+    trained = [c for c in calls if c[0] == "train"]
+    assert [c[1] for c in trained] == ["ppo"] * 4 and all("--resume" in c for c in trained)
+    for run in longer.runs():
+        assert run_finished(longer, root, run)
+        if "ppo" in run.method:
+            assert [p.env_steps for p in read_points(run.path(root))][-3:] == [16, 32, 48]
 
 
 @pytest.mark.slow

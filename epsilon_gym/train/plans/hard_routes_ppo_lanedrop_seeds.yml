@@ -1,7 +1,9 @@
 # PPO from scratch on LaneDrop-v0 (semantic actions, the route in the observation), five
-# training seeds to 1 M env steps in 128 batched worlds (ppo_scale.yml's
+# training seeds to 2 M env steps in 128 batched worlds (ppo_scale.yml's
 # rollout and update shape), a curve point every 100 k steps, reported on the first 50 hard-test
-# seeds (docs/training.md, "Results: PPO on LaneDrop-v0 and RampMerge-v0").
+# seeds (docs/training.md, "Results: PPO on LaneDrop-v0 and RampMerge-v0"). A study run to
+# 1 M steps is extended in place: `study run ... --resume` trains each seed on from its last
+# checkpoint.
 #   epsilon-gym study run epsilon_gym/train/plans/hard_routes_ppo_lanedrop_seeds.yml --out runs/hard_routes_ppo_lanedrop5 --workers 2
 #   epsilon-gym study report runs/hard_routes_ppo_lanedrop5 --out docs/study_ppo_lanedrop_seeds/
 name: hard-routes-ppo-lanedrop-seeds
@@ -11,7 +13,7 @@ methods: [ppo]
 experts: {semantic: eudm}
 seeds: [0, 1, 2, 3, 4]
 budgets:
-  ppo_steps: 1000000
+  ppo_steps: 2000000
   eval_interval: 100000
 curve_seeds: "1000-1004"          # hard-dev seeds scored for the learning curve
 eval_seeds: "20000-20049"         # the first 50 hard-test seeds, as the imitation study
