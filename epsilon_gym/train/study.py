@@ -35,6 +35,8 @@ BUDGET_KEYS = ("demo_episodes", "dagger_rounds", "dagger_episodes_per_round", "p
                "eval_interval")
 RESUME_MAY_CHANGE = ("seeds",)  # more seeds may be added to a study on resume
 RL_METHODS = ("ppo", "bc+ppo")  # the methods trained for ``budgets.ppo_steps``
+# Budgets a resumed study may raise: its ppo / dagger runs train on from where they stopped.
+GROWABLE_BUDGETS = ("ppo_steps", "dagger_rounds")
 # A callable that runs ``epsilon-gym <args>`` with its output appended to ``log``.
 Runner = Callable[[Sequence[str], Path], None]
 
@@ -329,20 +331,26 @@ def is_done(run_dir: Path) -> bool:
 
 
 def run_finished(plan: Plan, root: Path, run: StudyRun) -> bool:
-    """Whether ``run`` is finished at ``plan``'s budgets (a ppo run of a study extended to
-    more ``ppo_steps`` is not, though it holds a done file)."""
+    """Whether ``run`` is finished at ``plan``'s budgets (a run of a study extended to more
+    ``ppo_steps`` or ``dagger_rounds`` is not, though it holds a done file)."""
     out = run.path(root)
-    return is_done(out) and (run.method not in RL_METHODS
-                             or _finished_ppo(out, plan.budgets.ppo_steps))
+    if not is_done(out):
+        return False
+    if run.method in RL_METHODS:
+        return _finished_ppo(out, plan.budgets.ppo_steps)
+    if run.method == "dagger":
+        return _finished_dagger(out, plan.budgets.dagger_rounds)
+    return True
 
 
 def _plan_diff(old: dict, new: dict) -> dict:
-    """The plan keys that may not change on resume and did, as (old, new) pairs; a larger
-    ``budgets.ppo_steps`` extends the ppo runs and is allowed."""
+    """The plan keys that may not change on resume and did, as (old, new) pairs; larger
+    ``GROWABLE_BUDGETS`` extend their runs and are allowed."""
     diff = {k: (old[k], new[k]) for k in new if k not in RESUME_MAY_CHANGE and old[k] != new[k]}
     if "budgets" in diff:
         a, b = (dict(d) for d in diff["budgets"])
-        if b.pop("ppo_steps") >= a.pop("ppo_steps") and a == b:
+        grown = all(b.pop(k) >= a.pop(k) for k in GROWABLE_BUDGETS)
+        if grown and a == b:
             del diff["budgets"]
     return diff
 
@@ -379,8 +387,8 @@ def check_study_dir(root: Path, plan: Plan, resume: bool) -> None:
         if diff:
             shown = "; ".join(f"{k}: {a!r} -> {b!r}" for k, (a, b) in diff.items())
             raise ValueError(f"--resume: the study in {root} has another plan ({shown}); only "
-                             f"{list(RESUME_MAY_CHANGE)} may change, and budgets.ppo_steps "
-                             "may grow")
+                             f"{list(RESUME_MAY_CHANGE)} may change, and "
+                             f"{', '.join('budgets.' + k for k in GROWABLE_BUDGETS)} may grow")
     elif root.is_dir() and any(root.iterdir()):
         raise ValueError(f"--out {root} is not empty and holds no study ({PLAN_FILE}); choose "
                          "an empty or new folder")
@@ -487,7 +495,7 @@ def _metrics(out: Path) -> dict:
 
 
 def _finished_dagger(out: Path, rounds: int) -> bool:
-    return _metrics(out).get("rounds") == rounds
+    return int(_metrics(out).get("rounds", -1)) >= rounds
 
 
 def _finished_ppo(out: Path, steps: int) -> bool:

@@ -182,34 +182,41 @@ def test_resume_skips_finished_runs(tiny_study):
     assert [c[0] for c in calls] == ["evaluate"] and (ppo / DONE_FILE).is_file()
 
 
-def test_resume_may_grow_ppo_steps_only(tmp_path):
+def test_resume_may_grow_ppo_steps_and_dagger_rounds_only(tmp_path):
     check_study_dir(tmp_path, Plan.from_dict(_plan()), resume=False)
-    longer = Plan.from_dict(_plan(budgets={**TINY_PLAN["budgets"], "ppo_steps": 48}))
+    longer = Plan.from_dict(_plan(budgets={**TINY_PLAN["budgets"], "ppo_steps": 48,
+                                           "dagger_rounds": 2}))
     check_study_dir(tmp_path, longer, resume=True)
     assert Plan.from_file(tmp_path / "plan.yml") == longer
-    for budgets in ({**TINY_PLAN["budgets"], "ppo_steps": 16},
-                    {**TINY_PLAN["budgets"], "ppo_steps": 64, "dagger_rounds": 2}):
-        with pytest.raises(ValueError, match="budgets.*ppo_steps may grow"):
+    for budgets in ({**TINY_PLAN["budgets"], "ppo_steps": 16, "dagger_rounds": 2},
+                    {**TINY_PLAN["budgets"], "ppo_steps": 64},
+                    {**TINY_PLAN["budgets"], "ppo_steps": 64, "dagger_rounds": 2,
+                     "demo_episodes": 3}):
+        with pytest.raises(ValueError, match="budgets.*dagger_rounds may grow"):
             check_study_dir(tmp_path, Plan.from_dict(_plan(budgets=budgets)), resume=True)
 
 
 @pytest.mark.slow
-def test_a_study_extended_to_more_ppo_steps_trains_its_rl_runs_on(tiny_study, tmp_path):
-    import shutil
-
-    old_root, plan, _ = tiny_study
-    root = tmp_path / "study"
-    shutil.copytree(old_root, root)
-    longer = Plan.from_dict(_plan(budgets={**TINY_PLAN["budgets"], "ppo_steps": 48}))
-    assert not any(run_finished(longer, root, r) for r in longer.runs() if "ppo" in r.method)
+def test_an_extended_study_trains_its_ppo_and_dagger_runs_on(tmp_path):
+    small = {"methods": ["bc", "dagger", "ppo"], "seeds": [0]}
+    run_study(Plan.from_dict(_plan(**small)), tmp_path, progress=False, runner=in_process())
+    longer = Plan.from_dict(_plan(**small, budgets={**TINY_PLAN["budgets"], "ppo_steps": 48,
+                                                    "dagger_rounds": 2}))
+    root = tmp_path
+    assert [r.method for r in longer.runs() if not run_finished(longer, root, r)] == [
+        "dagger", "ppo"]
     calls = []
     run_study(longer, root, resume=True, progress=False, runner=in_process(calls))
     trained = [c for c in calls if c[0] == "train"]
-    assert [c[1] for c in trained] == ["ppo"] * 4 and all("--resume" in c for c in trained)
+    assert [c[1] for c in trained] == ["dagger", "ppo"]
+    assert all("--resume" in c for c in trained)
     for run in longer.runs():
         assert run_finished(longer, root, run)
+        points = read_points(run.path(root))
         if "ppo" in run.method:
-            assert [p.env_steps for p in read_points(run.path(root))][-3:] == [16, 32, 48]
+            assert [p.env_steps for p in points][-3:] == [16, 32, 48]
+        if run.method == "dagger":
+            assert len(points) == 3 and points[2].expert_labels > points[1].expert_labels
 
 
 @pytest.mark.slow
