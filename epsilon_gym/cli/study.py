@@ -159,7 +159,7 @@ def _result_row(plan, group_runs: list, records: dict, seeds: list[int], reps: i
     done = [read_done(r.path(root)) for r in group_runs]
     return {
         "method": run.method, "env_id": run.env_id, "action_type": run.action_type,
-        "seeds": [r.seed for r in group_runs],
+        "seeds": len(group_runs),
         "env_steps": int(round(np.mean([d["env_steps"] for d in done]))),
         "expert_labels": int(round(np.mean([d["expert_labels"] for d in done]))),
         "iqm": point_estimate(per_episode, iqm_stat, combine="pool"),

@@ -227,7 +227,7 @@ def test_report_json_schema_markdown_and_curves(tiny_study, tmp_path):
     assert list(data) == ["results"] and len(data["results"]) == 4
     for row in data["results"]:
         assert tuple(row) == RESULT_KEYS
-        assert row["seeds"] == [0, 1] and row["env_id"] == ENV
+        assert row["seeds"] == 2 and row["env_id"] == ENV
         lo, hi = row["iqm_ci95"]
         assert 0.0 <= lo <= row["iqm"] <= hi <= 1.0
         assert 0.0 <= row["mean"] <= 1.0 and 0.0 <= row["expert_score"] <= 1.0
