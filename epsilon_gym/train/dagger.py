@@ -17,6 +17,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from .bc import bc_summary, make_policy_model, train_bc
+from .callbacks import episode_success
 from .common import save_model, set_torch_threads, write_json
 from .datasets import Demonstrations
 from .expert import EXPERT_KEY
@@ -72,9 +73,7 @@ def rollout_round(venv, policy, episodes: int, beta: float, rng: np.random.Gener
         for i in range(n):
             if dones[i]:
                 info = infos[i]
-                finished.append({"return": float(returns[i]),
-                                 "success": bool(info.get("TimeLimit.truncated", False)
-                                                 and not info.get("crashed", False))})
+                finished.append({"return": float(returns[i]), "success": episode_success(info)})
                 returns[i] = 0.0
                 ep_ids[i] = next_id
                 next_id += 1

@@ -7,7 +7,7 @@ import pytest
 from epsilon_gym.train.bc import prepare_dataset
 from epsilon_gym.train.common import EnvFactory
 from epsilon_gym.train.config import resolve
-from epsilon_gym.train.dagger import beta_for_round, run_dagger
+from epsilon_gym.train.dagger import beta_for_round, rollout_round, run_dagger
 from epsilon_gym.train.expert import EXPERT_KEY
 from epsilon_gym.train.rl import make_vec_env
 
@@ -56,6 +56,41 @@ def test_beta_schedules():
     assert beta_for_round({"beta_schedule": "constant", "beta_start": 0.3}, 9) == 0.3
     with pytest.raises(ValueError, match="beta_schedule"):
         beta_for_round({"beta_schedule": "cosine"}, 1)
+
+
+class _OneStepEpisodes:
+    """A one-world VecEnv whose every episode ends after one step with ``info``."""
+
+    num_envs = 1
+
+    def __init__(self, info: dict):
+        self.info = info
+        self.reset_infos = [{EXPERT_KEY: 0}]
+
+    def reset(self):
+        return np.zeros((1, 2), dtype=np.float32)
+
+    def step(self, action):
+        return self.reset(), np.ones(1), np.ones(1, dtype=bool), [{**self.info, EXPERT_KEY: 0}]
+
+
+class _ZeroPolicy:
+    def predict(self, obs, deterministic=True):
+        return np.zeros(len(obs), dtype=np.int64), None
+
+
+@pytest.mark.parametrize("info, success", [
+    ({"route_completed": True}, 1.0),                      # a route scenario's goal
+    ({"TimeLimit.truncated": True}, 1.0),                  # no route: the time limit
+    ({"TimeLimit.truncated": True, "route_failed": True}, 0.0),
+    ({"route_completed": True, "crashed": True}, 0.0),
+    ({}, 0.0),
+])
+def test_rollout_success_counts_completed_routes(info, success):
+    _, labels, episodes, stats, _ = rollout_round(_OneStepEpisodes(info), _ZeroPolicy(), 3, 0.0,
+                                                  np.random.default_rng(0))
+    assert stats["rollout_success"] == success and stats["rollout_episodes"] == 3
+    assert labels.tolist() == [0, 0, 0] and episodes.tolist() == [0, 1, 2]
 
 
 def test_expert_wrapper_under_subproc_vec_env():
