@@ -46,15 +46,25 @@ def make_policy_model(obs_space: gym.Space, act_space: gym.Space, cfg: dict, see
                seed=seed, device="cpu", n_steps=64, batch_size=64, verbose=0)
 
 
-def _split(demos: Demonstrations, val_fraction: float, rng: np.random.Generator):
-    """Train / validation indices, split by episode when there are >= 2 episodes."""
+def _split(demos: Demonstrations, val_fraction: float, rng: np.random.Generator,
+           split_seed: int | None = None):
+    """Train / validation indices, split by episode when there are >= 2 episodes. With
+    ``split_seed`` each episode is held out by a draw of its own (seeded by ``split_seed`` and
+    its id), so an episode stays on its side as the data grow."""
     n = len(demos)
     if val_fraction <= 0 or n < 2:
         return np.arange(n), np.zeros(0, dtype=np.int64)
     episodes = np.unique(demos.episode)
     if len(episodes) >= 2:
         n_val = min(len(episodes) - 1, max(1, round(val_fraction * len(episodes))))
-        val_eps = rng.choice(episodes, size=n_val, replace=False)
+        if split_seed is None:
+            val_eps = rng.choice(episodes, size=n_val, replace=False)
+        else:
+            draws = np.array([np.random.default_rng([split_seed, int(e)]).random()
+                              for e in episodes])
+            val_eps = episodes[draws < val_fraction]
+            if not 0 < len(val_eps) < len(episodes):  # keep one episode on each side
+                val_eps = episodes[np.argsort(draws)[:n_val]]
         mask = np.isin(demos.episode, val_eps)
     else:
         mask = np.zeros(n, dtype=bool)
@@ -97,11 +107,12 @@ def evaluate_policy_fit(policy, obs: np.ndarray, acts: np.ndarray, batch: int = 
 
 
 def train_bc(model, demos: Demonstrations, cfg: dict, seed: int = 0,
-             progress: bool = True) -> list[dict[str, Any]]:
+             progress: bool = True, split_seed: int | None = None) -> list[dict[str, Any]]:
     """Fit ``model.policy`` to ``demos`` in place; return the per-epoch history.
 
     ``cfg`` keys: epochs, batch_size, learning_rate, l2_weight, ent_weight, val_fraction,
-    patience (see hyperparams/bc.yml)."""
+    patience (see hyperparams/bc.yml). ``split_seed``: hold out episodes by a per-episode draw
+    (``_split``), so refits on growing data (DAgger) never validate on what they trained on."""
     import torch as th
     from tqdm import tqdm
 
@@ -110,7 +121,7 @@ def train_bc(model, demos: Demonstrations, cfg: dict, seed: int = 0,
     policy = model.policy
     rng = np.random.default_rng(seed)
     th.manual_seed(seed)
-    train_idx, val_idx = _split(demos, float(cfg.get("val_fraction", 0.1)), rng)
+    train_idx, val_idx = _split(demos, float(cfg.get("val_fraction", 0.1)), rng, split_seed)
     optimizer = th.optim.Adam(policy.parameters(), lr=float(cfg["learning_rate"]),
                               weight_decay=float(cfg.get("l2_weight", 0.0)))
     batch = int(cfg["batch_size"])

@@ -145,7 +145,7 @@ def _start(cfg: dict, out: Path, demos, obs_space, act_space, seed: int, resume:
     rounds_of = np.zeros(len(data), dtype=np.int64)
     model = make_policy_model(obs_space, act_space, cfg["bc"], seed)
     history = [_fit_round(model, data, cfg["bc"], seed, 0, None, {}, out, progress, len(data),
-                          meta)]
+                          meta, split_seed=seed)]
     _save_state(state_dir, data, rounds_of, history)
     return _Run(data, rounds_of, model, history)
 
@@ -167,7 +167,7 @@ def _round(run: _Run, r: int, venv, cfg: dict, out: Path, obs_space, act_space, 
     if not cfg.get("warm_start", True):
         run.model = make_policy_model(obs_space, act_space, cfg["bc"], seed + r)
     run.history.append(_fit_round(run.model, run.data, cfg["bc"], seed + r, r, beta, stats, out,
-                                  progress, len(obs), meta))
+                                  progress, len(obs), meta, split_seed=seed))
     _save_state(out / "dagger", run.data, run.rounds_of, run.history)
     h = run.history[-1]
     print(f"dagger round {r}: beta {beta:.2f}, +{h['new_labels']} labels "
@@ -217,12 +217,17 @@ def run_dagger(env_id: str, cfg: dict, out: str | Path, demos: Demonstrations | 
 
 
 def _fit_round(model, data: Demonstrations, bc_cfg: dict, seed: int, r: int, beta,
-               stats: dict, out: Path, progress: bool, new_labels: int, meta: dict) -> dict:
+               stats: dict, out: Path, progress: bool, new_labels: int, meta: dict,
+               split_seed: int) -> dict:
+    """Refit ``model`` on all labels so far. Its held-out episodes are drawn per episode from
+    ``split_seed`` (the run's seed), the same in every round: a warm-started model is never
+    validated on labels it trained on in an earlier round."""
     t0 = time.perf_counter()
     row = {"round": r, "beta": beta, "new_labels": int(new_labels), "expert_labels": len(data),
            **stats}
     if len(data):
-        history = train_bc(model, data, bc_cfg, seed=seed, progress=progress)
+        history = train_bc(model, data, bc_cfg, seed=seed, progress=progress,
+                           split_seed=split_seed)
         row["fit"] = bc_summary(history)
     row["train_time_s"] = round(time.perf_counter() - t0, 1)
     path = save_model(model, out / "rounds" / f"round-{r:02d}" / "model.zip",

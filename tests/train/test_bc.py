@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from epsilon_gym.train.bc import make_policy_model, prepare_dataset, run_bc, train_bc
+from epsilon_gym.train.bc import _split, make_policy_model, prepare_dataset, run_bc, train_bc
 from epsilon_gym.train.config import resolve
 from epsilon_gym.train.datasets import Demonstrations
 
@@ -55,6 +55,19 @@ def test_early_stopping_keeps_the_best_epoch():
     assert len(history) < 200  # stopped early on the validation loss
     best = next(r for r in history if r["best"])
     assert best["val_loss"] == min(r["val_loss"] for r in history)
+
+
+def test_a_split_seed_keeps_held_out_episodes_held_out_as_the_data_grow():
+    demos = _synthetic(3000)  # 100 episodes of 30 steps
+    grown = demos.append(demos.obs[:600], demos.acts[:600], demos.episode[:600] + 100)
+    val = [set(d.episode[_split(d, 0.1, np.random.default_rng(r), split_seed=7)[1]].tolist())
+           for d, r in ((demos, 0), (grown, 1))]
+    assert 3 <= len(val[0]) <= 20 and val[0] == val[1] - set(range(100, 120))
+    assert val[1] & set(range(100, 120))  # new episodes are held out too, by their own draws
+    # without it, the split is drawn afresh: another round validates on trained episodes
+    plain = [set(d.episode[_split(d, 0.1, np.random.default_rng(r))[1]].tolist())
+             for d, r in ((demos, 0), (grown, 1))]
+    assert plain[0] != plain[1] - set(range(100, 120))
 
 
 def test_run_bc_saves_a_ppo_model(tiny_root, tmp_path):
