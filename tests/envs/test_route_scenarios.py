@@ -368,6 +368,26 @@ def test_route_features_in_the_observation():
     env.close()
 
 
+def test_lane_change_feature_holds_the_lateral_command_under_way():
+    from epsilon_gym.traffic.ego_control import MAINTAIN, action_index
+    from epsilon_gym.traffic.state import KEEP, LEFT
+
+    features = ["presence", "x", "y", "lane_change"]
+    env = gym.make("epsilon_gym/LaneDrop-v0", config={
+        "start_in_closing_lane": 1.0,
+        "observation": {"type": "kinematics", "features": features}})
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    assert obs[0, 3] == 0.0 and set(obs[:, 3]) <= {-1.0, 0.0, 1.0}
+    lane = u.ego_lane
+    obs, *_ = env.step(action_index(LEFT, MAINTAIN))
+    assert u.traffic.target_lane[0] == u.geometry.left_ids[lane] >= 0
+    assert u.ego_lane == lane and obs[0, 3] == -1.0  # under way, not done after 0.5 s
+    obs, *_ = env.step(action_index(KEEP, MAINTAIN))
+    assert obs[0, 3] == 0.0  # keep: the target is the nearest lane again
+    env.close()
+
+
 def test_route_features_are_zero_without_a_route():
     features = ["presence", "x", "route_distance", "route_changes"]
     env = gym.make("epsilon_gym/Highway-v0",
