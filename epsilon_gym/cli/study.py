@@ -2,13 +2,15 @@
 
 ``run`` trains the plan's runs in order (resumable); ``report`` scores every final model, the
 expert and the baseline on the plan's eval seeds with the eval runner (resumable) and writes
-``training_results.json`` / ``.md`` and learning-curve PNGs. See docs/training.md ("Study").
+``training_results.json`` / ``.md`` and learning-curve PNGs; ``table`` writes one such table
+over several studies. See docs/training.md ("Study").
 
 Examples::
 
     epsilon-gym study run epsilon_gym/train/plans/hard_routes.yml --out runs/study
     epsilon-gym study run PLAN.yml --out runs/study --resume     # continue, skip finished runs
     epsilon-gym study report runs/study --out docs/
+    epsilon-gym study table runs/study runs/other --out docs/training_results.json
 """
 
 from __future__ import annotations
@@ -47,6 +49,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.add_argument("--workers", type=int, default=1,
                      help="parallel evaluation episodes (default: 1)")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tab = sub.add_parser("table", help="one results table (JSON + markdown) over several "
+                                       "studies")
+    tab.add_argument("studies", nargs="+", metavar="DIR", help="folders written by `study run`")
+    tab.add_argument("--out", default="docs/training_results.json", metavar="FILE.json",
+                     help="the JSON table; the markdown goes beside it "
+                          "(default: docs/training_results.json)")
+    tab.add_argument("--bootstrap-reps", type=int, default=2000, metavar="N")
+    tab.add_argument("--workers", type=int, default=1,
+                     help="parallel evaluation episodes (default: 1)")
+    tab.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -64,8 +76,12 @@ def main(args: argparse.Namespace) -> int:
         else:
             if args.bootstrap_reps < 1 or args.workers < 1:
                 raise ValueError("--bootstrap-reps and --workers must be >= 1")
-            paths = report(args.study, args.out, args.bootstrap_reps, not args.no_progress,
-                           args.workers)
+            if args.action == "table":
+                paths = table(args.studies, args.out, args.bootstrap_reps,
+                              not args.no_progress, args.workers)
+            else:
+                paths = report(args.study, args.out, args.bootstrap_reps,
+                               not args.no_progress, args.workers)
             print("wrote " + ", ".join(str(p) for p in paths))
     except KeyboardInterrupt:
         print("\ninterrupted: rerun the same command (run: with --resume) to continue",
@@ -193,26 +209,36 @@ def _fmt(x, digits: int = 3) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
 
+TABLE_NOTE = ("IQM and mean of the driving score over training seeds x episodes with 95 % "
+              "stratified bootstrap CIs; expert: the expert's driving score on the same episodes.")
+
+
 def markdown(plan, rows: list[dict]) -> str:
     """The results table (one row per method, env and action type)."""
     lines = [f"# Training study: {plan.name}", "",
-             f"Eval seeds {plan.eval_seeds} per env; training seeds {list(plan.seeds)}. IQM and "
-             "mean of the driving score over seeds x episodes with 95 % stratified bootstrap "
-             "CIs; expert: the expert's driving score on the same episodes.", "",
-             "| method | env | actions | IQM [95 % CI] | mean [95 % CI] | route completion | "
-             "at-fault collisions | expert labels | env steps | train wall time [s] | "
-             "expert |", "|" + "---|" * 11]
-    for r in rows:
+             f"Eval seeds {plan.eval_seeds} per env; training seeds {list(plan.seeds)}. "
+             + TABLE_NOTE, ""]
+    return "\n".join(lines + _table_lines(rows)) + "\n"
+
+
+def _table_lines(rows: list[dict], studies: list[str] | None = None) -> list[str]:
+    """Markdown table lines of ``rows`` (with a first column naming each row's study)."""
+    first = "| study " if studies else ""
+    lines = [first + "| method | env | actions | seeds | IQM [95 % CI] | mean [95 % CI] | "
+             "route completion | at-fault collisions | expert labels | env steps | "
+             "train wall time [s] | expert |", "|" + "---|" * (12 + bool(studies))]
+    for i, r in enumerate(rows):
         lo, hi = r["iqm_ci95"]
         mlo, mhi = r["mean_ci95"]
         lines.append(
-            f"| {r['method']} | {r['env_id'].split('/')[-1]} | {r['action_type']} | "
-            f"{_fmt(r['iqm'])} [{_fmt(lo)}, {_fmt(hi)}] | {_fmt(r['mean'])} [{_fmt(mlo)}, "
-            f"{_fmt(mhi)}] | {_fmt(r['route_completion'], 2)} | "
+            (f"| {studies[i]} " if studies else "")
+            + f"| {r['method']} | {r['env_id'].split('/')[-1]} | {r['action_type']} | "
+            f"{r['seeds']} | {_fmt(r['iqm'])} [{_fmt(lo)}, {_fmt(hi)}] | {_fmt(r['mean'])} "
+            f"[{_fmt(mlo)}, {_fmt(mhi)}] | {_fmt(r['route_completion'], 2)} | "
             f"{_fmt(r['at_fault_collision_rate'], 2)} | {r['expert_labels']} | "
             f"{r['env_steps']} | {_fmt(r['train_wall_time_s'], 0)} | "
             f"{_fmt(r['expert_score'])} |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 # ---- learning curves -----------------------------------------------------------------------
@@ -311,12 +337,9 @@ def plot_curves(root: Path, plan, runs: list, levels_records: dict, out: Path) -
     return paths
 
 
-def report(study_dir: str | Path, out: str | Path, reps: int = 2000,
-           progress: bool = True, workers: int = 1) -> Sequence[Path]:
-    """Evaluate the study in ``study_dir`` and write ``out/training_results.json`` (exactly
-    ``RESULT_KEYS`` per row), ``out/training_results.md`` and the curve PNGs."""
-    from ..atomic import writable_dir, write_json, write_text
-    from ..eval.store import to_json_value
+def _study_rows(study_dir: str | Path, reps: int, progress: bool, workers: int):
+    """(root, plan, finished runs, results rows) of the study in ``study_dir``, its final
+    models, expert and baseline scored on the eval seeds first (resumably)."""
     from ..train.study import PLAN_FILE, Plan
 
     root = Path(study_dir).resolve()
@@ -325,10 +348,45 @@ def report(study_dir: str | Path, out: str | Path, reps: int = 2000,
                                 "run PLAN.yml --out DIR` first")
     plan = Plan.from_file(root / PLAN_FILE)
     check_seed_specs(plan)
-    out = writable_dir(out)
     runs = _finished_runs(root, plan)
     records = _score_all(root, plan, runs, plan.eval_seeds, "eval", progress, workers=workers)
-    rows = results(root, plan, runs, records, reps)
+    return root, plan, runs, results(root, plan, runs, records, reps)
+
+
+def table(study_dirs: Sequence[str | Path], out: str | Path, reps: int = 2000,
+          progress: bool = True, workers: int = 1) -> Sequence[Path]:
+    """One results table over several studies: ``out`` (a ``.json`` path: ``{"results":
+    [...]}``, every study's rows in order, exactly ``RESULT_KEYS`` each) and the markdown
+    table beside it (``.md``), with a column naming each row's study."""
+    from ..atomic import write_json, write_text
+    from ..eval.store import to_json_value
+
+    path = Path(out)
+    if path.suffix != ".json":
+        raise ValueError(f"--out must be a .json file path, got {str(path)!r}")
+    rows, studies, notes = [], [], []
+    for d in study_dirs:
+        _, plan, _, study_rows = _study_rows(d, reps, progress, workers)
+        rows += study_rows
+        studies += [plan.name] * len(study_rows)
+        notes.append(f"- {plan.name}: eval seeds {plan.eval_seeds}, training seeds "
+                     f"{list(plan.seeds)}")
+    json_path = write_json(path, to_json_value(
+        {"results": [{k: r[k] for k in RESULT_KEYS} for r in rows]}), indent=2)
+    md = ["# Training studies", "", TABLE_NOTE, "", *notes, "", *_table_lines(rows, studies)]
+    md_path = write_text(path.with_suffix(".md"), "\n".join(md) + "\n")
+    return [json_path, md_path]
+
+
+def report(study_dir: str | Path, out: str | Path, reps: int = 2000,
+           progress: bool = True, workers: int = 1) -> Sequence[Path]:
+    """Evaluate the study in ``study_dir`` and write ``out/training_results.json`` (exactly
+    ``RESULT_KEYS`` per row), ``out/training_results.md`` and the curve PNGs."""
+    from ..atomic import writable_dir, write_json, write_text
+    from ..eval.store import to_json_value
+
+    out = writable_dir(out)
+    root, plan, runs, rows = _study_rows(study_dir, reps, progress, workers)
     refs = _score_all(root, plan, runs, plan.curve_seeds, "curve_refs", progress,
                       learners=False, workers=workers)
     json_path = write_json(out / "training_results.json", to_json_value(

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
-from epsilon_gym.cli.study import RESULT_KEYS, report
+from epsilon_gym.cli.study import RESULT_KEYS, report, table
 from epsilon_gym.train.study import (
     DONE_FILE,
     Plan,
@@ -251,6 +251,17 @@ def test_report_json_schema_markdown_and_curves(tiny_study, tmp_path):
     n = len(evaluated)
     report(root, tmp_path, reps=50, progress=False)
     assert len((root / "eval" / "episodes.jsonl").read_text().splitlines()) == n
+    # one table over several studies: their rows in order, nothing evaluated again
+    table([root, root], tmp_path / "all.json", reps=50, progress=False)
+    rows = json.loads((tmp_path / "all.json").read_text())["results"]
+    assert rows == data["results"] * 2
+    assert len((root / "eval" / "episodes.jsonl").read_text().splitlines()) == n
+    assert (tmp_path / "all.md").read_text().count("| tiny | ") == 8
+
+
+def test_table_needs_a_json_path(tmp_path):
+    with pytest.raises(ValueError, match="--out must be a .json"):
+        table([tmp_path], tmp_path / "all.md")
 
 
 def test_report_needs_a_study(tmp_path):
