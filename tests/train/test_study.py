@@ -119,13 +119,19 @@ def test_packaged_plan_parses_and_orders_runs():
     assert [r.method for r in ppo.runs()] == ["bc", "ppo", "bc+ppo"]
     assert {r.env_id for r in ppo.runs()} == {"epsilon_gym/Exit-v0"}
     assert ppo.budgets.ppo_steps == 1_000_000
-    for name, envs, seeds in (("hard_routes_ppo_lanedrop_rampmerge.yml",
-                               {"epsilon_gym/LaneDrop-v0", "epsilon_gym/RampMerge-v0"}, 1),
-                              ("hard_routes_ppo_lanedrop_seeds.yml",
-                               {"epsilon_gym/LaneDrop-v0"}, 5)):
+    for name, env, methods, seeds, steps in (
+            ("hard_routes_ppo_lanedrop_seeds.yml", "LaneDrop", {"ppo"}, 5, 2_000_000),
+            ("hard_routes_ppo_rampmerge_seeds.yml", "RampMerge", {"ppo"}, 5, 1_000_000),
+            ("hard_routes_dagger_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
+            ("hard_routes_lane_change_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 1, 0)):
         more = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans" / name).read_text())
-        assert {r.env_id for r in more.runs()} == envs and len(more.seeds) == seeds
-        assert {r.method for r in more.runs()} == {"ppo"}
+        assert {r.env_id for r in more.runs()} == {f"epsilon_gym/{env}-v0"}
+        assert {r.method for r in more.runs()} == methods and len(more.seeds) == seeds
+        assert more.budgets.ppo_steps == steps
+    lane_change = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
+                                  / "hard_routes_lane_change_lanedrop.yml").read_text())
+    assert "lane_change" in lane_change.env_config["observation"]["features"]
+    assert lane_change.budgets.dagger_rounds == 6
 
 
 @pytest.fixture(scope="module")
