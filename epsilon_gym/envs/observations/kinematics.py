@@ -156,18 +156,6 @@ class Kinematics:
         # no vehicle has a destination and the road has no obstacles: both are no-ops here
         self.observe_intentions, self.include_obstacles = observe_intentions, include_obstacles
 
-    def _lane_change(self, order: np.ndarray) -> np.ndarray:
-        """Each listed vehicle's lane change under way: +1 into the lane on its right, -1 into
-        the one on its left, 0 keeping its lane (its target lane is its nearest lane). For the
-        ego: its last lateral command, until the change completes or is taken back."""
-        road, near = self.env.geometry, self.env._frame.nearest
-        target = self.env.traffic.target_lane
-        on = near >= 0
-        lane = np.where(on, near, 0)
-        right = on & (target >= 0) & (target == road.right_ids[lane])
-        left = on & (target >= 0) & (target == road.left_ids[lane])
-        return gather(np.where(right, 1.0, np.where(left, -1.0, 0.0)), order)
-
     def space(self) -> spaces.Space:
         shape = (self.vehicles_count, len(self.features))
         return spaces.Box(-np.inf, np.inf, shape=shape, dtype=np.float32)
