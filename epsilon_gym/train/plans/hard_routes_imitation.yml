@@ -2,7 +2,7 @@
 # an hour (docs/training.md, "Study"): BC and DAgger from the EPSILON expert, 3 training seeds,
 # semantic actions on the three route scenarios, reported on the first 50 hard-test seeds.
 #   epsilon-gym study run epsilon_gym/train/plans/hard_routes_imitation.yml --out runs/hard_routes_imitation --workers 2
-#   epsilon-gym study report runs/hard_routes_imitation --out docs/ --workers 2
+#   epsilon-gym study report runs/hard_routes_imitation --out docs/study_imitation/ --workers 2
 name: hard-routes-imitation
 envs:
   epsilon_gym/Exit-v0: [semantic]
