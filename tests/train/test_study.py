@@ -122,6 +122,7 @@ def test_packaged_plan_parses_and_orders_runs():
     for name, env, methods, seeds, steps in (
             ("hard_routes_ppo_lanedrop_seeds.yml", "LaneDrop", {"ppo"}, 5, 2_000_000),
             ("hard_routes_ppo_rampmerge_seeds.yml", "RampMerge", {"ppo"}, 5, 1_000_000),
+            ("hard_routes_ppo_exit_seeds.yml", "Exit", {"ppo"}, 5, 1_000_000),
             ("hard_routes_dagger_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
             ("hard_routes_lane_change_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 1, 0)):
         more = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans" / name).read_text())
