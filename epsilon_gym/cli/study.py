@@ -1,9 +1,7 @@
-"""``epsilon-gym study``: a training study of learners against the expert (``train/study.py``).
-
-``run`` trains the plan's runs in order (resumable); ``report`` scores every final model, the
-expert and the baseline on the plan's eval seeds with the eval runner (resumable) and writes
-``training_results.json`` / ``.md`` and learning-curve PNGs; ``table`` writes one such table
-over several studies. See docs/training.md ("Study").
+"""``epsilon-gym study``: learners against the expert (``train/study.py``). ``run`` trains a
+plan's runs (resumable); ``report`` scores the final models, the expert and the baseline
+(resumable) and writes the results and curves; ``table`` joins several studies' results.
+See docs/training.md ("Study").
 
 Examples::
 
