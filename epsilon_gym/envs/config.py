@@ -16,7 +16,7 @@ from ..traffic.bicycle import MAX_STEER
 from ..traffic.drivers import STYLE_NAMES
 
 KINEMATIC_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h", "heading",
-                      "route_distance", "route_changes", "lane_change")
+                      "route_distance", "route_changes", "lane_change", "accel", "steer")
 # highway-env's Vehicle.to_dict features (the Kinematics and OccupancyGrid observations)
 HIGHWAY_FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "cos_d",
                     "sin_d", "long_off", "lat_off", "ang_off")

@@ -388,6 +388,23 @@ def test_lane_change_feature_holds_the_lateral_command_under_way():
     env.close()
 
 
+def test_accel_and_steer_features_are_the_last_applied_command():
+    features = ["presence", "x", "accel", "steer"]
+    env = gym.make("epsilon_gym/LaneDrop-v0", config={
+        "action": {"type": "continuous"},
+        "observation": {"type": "kinematics", "features": features}})
+    obs, _ = env.reset(seed=0)
+    assert np.all(obs[0, 2:] == 0.0)  # nothing applied yet
+    obs, *_ = env.step(np.array([0.4, -0.1], dtype=np.float32))
+    assert obs[0, 2:] == pytest.approx([0.4, -0.1], abs=1e-6)  # the normalised command
+    tr = env.unwrapped.traffic
+    others = obs[1:, 0] > 0
+    assert others.any() and np.all(np.abs(obs[1:, 2:]) <= 1.0)
+    applied = np.abs(obs[1:, 2][others, None] * 5.0 - np.clip(tr.accel, -5, 5)[None, 1:])
+    assert np.all(applied.min(axis=1) < 1e-5)  # each row: some vehicle's acceleration / 5
+    env.close()
+
+
 def test_route_features_are_zero_without_a_route():
     features = ["presence", "x", "route_distance", "route_changes"]
     env = gym.make("epsilon_gym/Highway-v0",

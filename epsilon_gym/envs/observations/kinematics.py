@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ...traffic.bicycle import ACCEL_RANGE, STEER_RANGE
 from ...traffic.route import route_lanes
 from ...traffic.state import LEFT, RIGHT
 from .vehicles import MAX_SPEED, ego_lane_distance, gather, lmap, vehicle_features
@@ -116,6 +117,9 @@ class KinematicsObservation:
             "route_distance": lambda: self._route_distance(x, order),
             "route_changes": lambda: self._route_changes(order),
             "lane_change": lambda: self._lane_change(order),
+            # what each vehicle applied on the last tick (the ego: its last command)
+            "accel": lambda: gather(tr.accel, order) / ACCEL_RANGE,
+            "steer": lambda: gather(tr.steer, order) / STEER_RANGE,
         }
         # ego row: absolute velocity and lateral position on the road
         ego = {"y": (y[..., 0] - self.env.road_center_y) / road_w,
