@@ -1,5 +1,5 @@
-# The imitation half of the training study at a budget the 2-core machine trains in about half
-# an hour (docs/training.md, "Study"): BC and DAgger from the EPSILON expert, 3 training seeds,
+# The imitation half of the training study at a budget the 2-core machine trains in under an
+# hour (docs/training.md, "Study"): BC and DAgger from the EPSILON expert, 5 training seeds,
 # semantic actions on the three route scenarios, reported on the first 50 hard-test seeds.
 #   epsilon-gym study run epsilon_gym/train/plans/hard_routes_imitation.yml --out runs/hard_routes_imitation --workers 2
 #   epsilon-gym study report runs/hard_routes_imitation --out docs/study_imitation/ --workers 2
@@ -10,7 +10,7 @@ envs:
   epsilon_gym/RampMerge-v0: [semantic]
 methods: [bc, dagger]
 experts: {semantic: eudm}
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]
 budgets:
   demo_episodes: 100              # per env, shared by bc and dagger
   dagger_rounds: 2
