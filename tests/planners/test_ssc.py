@@ -117,6 +117,18 @@ def test_warm_start_reuses_the_solver():
     assert second.iterations <= first.iterations
 
 
+def test_rho_updates_on_a_fixed_iteration_interval():
+    from epsilon_gym.planners.ssc.qp import BezierQp
+
+    scene, dec = _plans()[1]
+    plans = [SscPlanner().plan(scene, dec) for _ in range(2)]
+    assert plans[0].ok and plans[0].iterations == plans[1].iterations
+    np.testing.assert_array_equal(plans[0].trajectory.x, plans[1].trajectory.x)
+    assert BezierQp().osqp_settings()["adaptive_rho_interval"] == QpConfig().adaptive_rho_interval
+    with pytest.raises(ValueError, match="adaptive_rho_interval must be an integer >= 1"):
+        BezierQp(QpConfig(adaptive_rho_interval=0))  # OSQP's timing-based interval
+
+
 def test_infeasible_scene_gives_typed_failure_and_fallback():
     # a stopped car 9 m ahead of the ego at 20 m/s: the seed drives into it
     scene = make_scene([Car(1, 9.0, 0.0)], ego_lane=1, ego_s=100.0, ego_speed=20.0, lanes=4)

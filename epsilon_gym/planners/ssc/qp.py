@@ -51,7 +51,9 @@ class QpConfig:
     max_iter: int = 2000
     polish: bool = True
     scaling: int = 10
-    adaptive_rho_interval: int = 0
+    # iterations between rho updates, fixed: 0 lets OSQP pick the interval from its own timing,
+    # which makes a solution (and a seeded episode) depend on the machine's load
+    adaptive_rho_interval: int = 50
     check_termination: int = 10
     check_dualgap: bool = False
     refine: bool = True
@@ -303,6 +305,10 @@ class BezierQp:
     """Builds and solves SSC's QP; keeps one OSQP solver per piece count across calls."""
 
     def __init__(self, cfg: QpConfig = QpConfig()) -> None:
+        if not (isinstance(cfg.adaptive_rho_interval, int) and cfg.adaptive_rho_interval >= 1):
+            raise ValueError(f"QpConfig.adaptive_rho_interval must be an integer >= 1, got "
+                             f"{cfg.adaptive_rho_interval!r} (0 lets OSQP choose the interval "
+                             "from its own timing, so solutions would depend on the load)")
         self.cfg = cfg
         self._solvers: dict[int, osqp.OSQP] = {}
 
