@@ -113,7 +113,7 @@ def test_packaged_plan_parses_and_orders_runs():
     assert Plan.from_dict(plan.to_dict()) == plan
     small = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                             / "hard_routes_imitation.yml").read_text())
-    assert small.methods == ("bc", "dagger") and len(small.runs()) == 3 * 3 * 2
+    assert small.methods == ("bc", "dagger") and len(small.runs()) == 3 * 5 * 2
     ppo = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                           / "hard_routes_ppo_exit.yml").read_text())
     assert [r.method for r in ppo.runs()] == ["bc", "ppo", "bc+ppo"]
@@ -124,11 +124,21 @@ def test_packaged_plan_parses_and_orders_runs():
             ("hard_routes_ppo_rampmerge_seeds.yml", "RampMerge", {"ppo"}, 5, 1_000_000),
             ("hard_routes_ppo_exit_seeds.yml", "Exit", {"ppo"}, 5, 1_000_000),
             ("hard_routes_dagger_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
-            ("hard_routes_lane_change_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 1, 0)):
+            ("hard_routes_lane_change_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 1, 0),
+            ("hard_routes_continuous_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
+            ("hard_routes_continuous_history_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0)):
         more = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans" / name).read_text())
         assert {r.env_id for r in more.runs()} == {f"epsilon_gym/{env}-v0"}
         assert {r.method for r in more.runs()} == methods and len(more.seeds) == seeds
         assert more.budgets.ppo_steps == steps
+    bc_ppo = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
+                             / "hard_routes_bc_ppo_seeds.yml").read_text())
+    assert [r.method for r in bc_ppo.runs()].count("bc+ppo") == 5
+    assert len(bc_ppo.groups()) == 1 and bc_ppo.budgets.ppo_steps == 300_000
+    history = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
+                              / "hard_routes_continuous_history_lanedrop.yml").read_text())
+    assert {"accel", "steer"} <= set(history.env_config["observation"]["features"])
+    assert {r.action_type for r in history.runs()} == {"continuous"}
     lane_change = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                                   / "hard_routes_lane_change_lanedrop.yml").read_text())
     assert "lane_change" in lane_change.env_config["observation"]["features"]
