@@ -247,15 +247,19 @@ AXES = (("expert_labels", "expert labels", ("bc", "dagger")),
 
 def curves(root: Path, run) -> list[tuple[float, float, float, float]]:
     """A finished run's curve: (env steps, expert labels, driving score, route completion) per
-    point, the metrics averaged over the curve seeds."""
+    point, the metrics averaged over the curve seeds. Of an agent scored under several
+    fingerprints only the last one scored counts: an extended run's final ``model.zip`` was
+    scored before, at fewer steps, under the same name."""
     from ..eval.store import EpisodeStore
     from ..train.study import CURVE_DIR, read_points
 
     out = run.path(root)
     recs = EpisodeStore(out / CURVE_DIR).load()
+    latest = {r["agent"]: r.get("fingerprint", "") for r in recs}  # file order: last one wins
     rows = []
     for p in read_points(out):
-        mine = [r for r in recs if r["agent"] == p.agent]
+        mine = [r for r in recs
+                if r["agent"] == p.agent and r.get("fingerprint", "") == latest.get(p.agent)]
         if not mine:
             raise ValueError(f"{out}/{CURVE_DIR} has no episode of {p.agent}; rerun "
                              "`study run --resume`")

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import yaml
 
-from epsilon_gym.cli.study import RESULT_KEYS, report, table
+from epsilon_gym.cli.study import RESULT_KEYS, curves, report, table
+from epsilon_gym.eval.store import EpisodeStore
 from epsilon_gym.train.study import (
     DONE_FILE,
     Plan,
@@ -126,15 +127,16 @@ def test_packaged_plan_parses_and_orders_runs():
             ("hard_routes_dagger_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
             ("hard_routes_lane_change_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 1, 0),
             ("hard_routes_continuous_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0),
-            ("hard_routes_continuous_history_lanedrop.yml", "LaneDrop", {"bc", "dagger"}, 3, 0)):
+            ("hard_routes_continuous_history_lanedrop.yml", "LaneDrop",
+             {"bc", "dagger", "ppo", "bc+ppo"}, 5, 1_000_000)):
         more = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans" / name).read_text())
         assert {r.env_id for r in more.runs()} == {f"epsilon_gym/{env}-v0"}
         assert {r.method for r in more.runs()} == methods and len(more.seeds) == seeds
         assert more.budgets.ppo_steps == steps
     bc_ppo = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                              / "hard_routes_bc_ppo_seeds.yml").read_text())
-    assert [r.method for r in bc_ppo.runs()].count("bc+ppo") == 5
-    assert len(bc_ppo.groups()) == 1 and bc_ppo.budgets.ppo_steps == 300_000
+    assert [r.method for r in bc_ppo.runs()].count("bc+ppo") == 3 * 5
+    assert len(bc_ppo.groups()) == 3 and bc_ppo.budgets.ppo_steps == 300_000
     history = Plan.from_yaml((resources.files("epsilon_gym.train") / "plans"
                               / "hard_routes_continuous_history_lanedrop.yml").read_text())
     assert {"accel", "steer"} <= set(history.env_config["observation"]["features"])
@@ -234,6 +236,24 @@ def test_an_extended_study_trains_its_ppo_and_dagger_runs_on(tmp_path):
             assert [p.env_steps for p in points][-3:] == [16, 32, 48]
         if run.method == "dagger":
             assert len(points) == 3 and points[2].expert_labels > points[1].expert_labels
+
+
+def test_a_curve_point_counts_only_the_model_scored_last_at_its_path(tmp_path):
+    """An extended run's final model.zip was scored at fewer steps under the same name: its
+    older episodes (another fingerprint) must not enter the curve."""
+    run = StudyRun("ppo", ENV, "semantic", 0)
+    out = run.path(tmp_path) / "curve"
+    out.mkdir(parents=True)
+    agent = f"sb3:{out.parent / 'model.zip'}"
+    (out / "points.json").write_text(json.dumps(
+        [{"agent": agent, "env_steps": 48, "expert_labels": 0}]))
+    with EpisodeStore(out) as store:
+        for fp, score in (("older-model", 0.0), ("newer-model", 1.0)):
+            for seed in (1000, 1001):
+                store.append({"agent": agent, "env_id": ENV, "seed": seed, "config_hash": "",
+                              "fingerprint": fp, "driving_score": score,
+                              "route_completion": score})
+    assert curves(tmp_path, run) == [(48, 0, 1.0, 1.0)]
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
-# BC -> PPO on Exit-v0 (semantic actions, the route in the observation), where PPO from scratch
-# never takes the exit: PPO from each seed's BC model (100 eudm demos), 5 training seeds, 300 k
+# BC -> PPO on the three route scenarios (semantic actions, the route in the observation; on
+# Exit-v0 PPO from scratch never takes the exit): PPO from each seed's BC model (100 eudm
+# demos), 5 training seeds, 300 k
 # env steps in 128 batched worlds (ppo_scale.yml's rollout and update shape; learning rate
 # 1e-4, no entropy bonus, the policy frozen for the first 16 384 steps), a curve point every
 # 100 k steps, reported on the first 50 hard-test seeds (docs/training.md, "Results: PPO on
@@ -9,6 +10,8 @@
 name: hard-routes-bc-ppo-seeds
 envs:
   epsilon_gym/Exit-v0: [semantic]
+  epsilon_gym/LaneDrop-v0: [semantic]
+  epsilon_gym/RampMerge-v0: [semantic]
 methods: [bc, bc+ppo]
 experts: {semantic: eudm}
 seeds: [0, 1, 2, 3, 4]
